@@ -1,0 +1,5 @@
+import sys
+
+from miburi.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,69 @@
+"""One door to every flow method: networks (optionally with weights) and classical ones."""
+
+from __future__ import annotations
+
+import torch.nn as nn
+
+from miburi.errors import MiburiError
+
+from . import classical
+from .models import create_model, list_models
+from .weights import load_into, read_card
+
+
+def list_methods() -> list[str]:
+    return list_models() + classical.list_classical()
+
+
+def load_method(name: str | None = None, *, weights: str | None = None, width: float | None = None) -> nn.Module:
+    """Resolve `name` (+ weights) to a ready module in eval mode.
+
+    With only `weights`, the model card beside them names the network and width; a name or
+    width that contradicts the card is an error rather than a silent mismatch.
+    """
+    card = read_card(weights) if weights else {}
+    if name is None:
+        name = card.get("model")
+        if name is None:
+            raise MiburiError(
+                f"{weights}: no model card (.json) names the network; pass --model" if weights else "no flow method given"
+            )
+    key = name.lower()
+    if key in classical.list_classical():
+        if weights:
+            raise MiburiError(f"classical method {name!r} takes no weights (got {weights})")
+        return classical.create_classical(key).eval()
+    if card.get("model") and card["model"] != key:
+        raise MiburiError(f"{weights}: weights are for {card['model']!r}, not {name!r}")
+    card_width = card.get("width")
+    if width is None:
+        width = card_width if card_width is not None else 1.0
+    elif card_width is not None and float(card_width) != float(width):
+        raise MiburiError(f"{weights}: weights are for width {card_width}, not {width}")
+    if key not in list_models():
+        raise MiburiError(f"unknown flow method {name!r}; known: {', '.join(list_methods())}")
+    model = create_model(key, width=width)
+    if weights:
+        load_into(model, weights)
+    model.card = card
+    return model.eval()
+
+
+def image_tensor(image) -> "torch.Tensor":
+    """uint8 (H,W,3) RGB -> float (1,3,H,W) in [0,1], the input every method takes."""
+    import numpy as np
+    import torch
+
+    arr = np.ascontiguousarray(image)
+    return torch.from_numpy(arr).permute(2, 0, 1)[None].float().div_(255.0)
+
+
+def estimate(method: nn.Module, image1, image2):
+    """Flow between two uint8 RGB images as a float32 (H,W,2) array."""
+    import torch
+
+    if image1.shape != image2.shape:
+        raise MiburiError(f"images differ in size: {image1.shape[1]}x{image1.shape[0]} vs {image2.shape[1]}x{image2.shape[0]}")
+    with torch.inference_mode():
+        flow = method(image_tensor(image1), image_tensor(image2))["flow"][0]
+    return flow.permute(1, 2, 0).float().numpy()

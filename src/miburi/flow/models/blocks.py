@@ -1,0 +1,117 @@
+"""Encoder block types: the one thing that differs between FlowNetS, -Res, -Inc and -NeXt.
+
+Every block maps (B, cin, H, W) -> (B, cout, H/stride, W/stride) and is built by
+``make_block(kind, cin, cout, kernel=k, stride=s)``. `s` is FlowNetS's plain conv; the others are
+the ImageNet blocks the paper names, with their BatchNorm (folded into the conv at inference).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+
+
+def _cbr(cin: int, cout: int, kernel: int, stride: int = 1, groups: int = 1, act: bool = True) -> nn.Sequential:
+    layers: list[nn.Module] = [
+        nn.Conv2d(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False),
+        nn.BatchNorm2d(cout),
+    ]
+    if act:
+        layers.append(nn.LeakyReLU(0.1, inplace=True))
+    return nn.Sequential(*layers)
+
+
+def _shortcut(cin: int, cout: int, stride: int) -> nn.Module:
+    if cin == cout and stride == 1:
+        return nn.Identity()
+    return _cbr(cin, cout, 1, stride, act=False)
+
+
+class PlainBlock(nn.Sequential):
+    """FlowNetS: conv + LeakyReLU(0.1), with bias and no normalisation."""
+
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
+        super().__init__(nn.Conv2d(cin, cout, kernel, stride, (kernel - 1) // 2), nn.LeakyReLU(0.1, inplace=True))
+
+
+class ResBlock(nn.Module):
+    """ResNet basic block; the first conv keeps FlowNetS's kernel so the receptive field matches."""
+
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(_cbr(cin, cout, kernel, stride), _cbr(cout, cout, 3, act=False))
+        self.shortcut = _shortcut(cin, cout, stride)
+        self.act = nn.LeakyReLU(0.1, inplace=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.body(x) + self.shortcut(x))
+
+
+def _groups(channels: int, cardinality: int) -> int:
+    """Largest group count <= cardinality dividing channels (narrow variants keep the design)."""
+    g = min(cardinality, channels)
+    while channels % g:
+        g -= 1
+    return g
+
+
+class NeXtBlock(nn.Module):
+    """ResNeXt bottleneck: 1x1 reduce, grouped kxk (cardinality paths), 1x1 expand, residual.
+
+    "32x4d" uses a bottleneck half as wide as the output, "64x4d" one as wide as the output,
+    as in ResNeXt-50 32x4d and ResNeXt-101 64x4d.
+    """
+
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, cardinality: int = 32) -> None:
+        super().__init__()
+        mid = cout // 2 if cardinality <= 32 else cout
+        self.body = nn.Sequential(
+            _cbr(cin, mid, 1),
+            _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality)),
+            _cbr(mid, cout, 1, act=False),
+        )
+        self.shortcut = _shortcut(cin, cout, stride)
+        self.act = nn.LeakyReLU(0.1, inplace=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.body(x) + self.shortcut(x))
+
+
+class InceptionBlock(nn.Module):
+    """Inception-v2 style block: 1x1, 1x1->kxk, 1x1->3x3->3x3 and pool->1x1 paths, concatenated.
+
+    Each path carries a quarter of the output channels; the stride sits in each path's last
+    spatial op so the block downsamples like the conv it replaces.
+    """
+
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
+        super().__init__()
+        q = cout // 4
+        widths = [q, q, q, cout - 3 * q]
+        red = max(8, q // 2)
+        self.paths = nn.ModuleList(
+            [
+                _cbr(cin, widths[0], 1, stride),
+                nn.Sequential(_cbr(cin, red, 1), _cbr(red, widths[1], kernel, stride)),
+                nn.Sequential(_cbr(cin, red, 1), _cbr(red, red, 3), _cbr(red, widths[2], 3, stride)),
+                nn.Sequential(nn.AvgPool2d(3, stride, 1, count_include_pad=False), _cbr(cin, widths[3], 1)),
+            ]
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([p(x) for p in self.paths], dim=1)
+
+
+BLOCKS = {
+    "s": PlainBlock,
+    "res": ResBlock,
+    "inc": InceptionBlock,
+    "next32": lambda cin, cout, **kw: NeXtBlock(cin, cout, cardinality=32, **kw),
+    "next64": lambda cin, cout, **kw: NeXtBlock(cin, cout, cardinality=64, **kw),
+}
+
+
+def make_block(kind: str, cin: int, cout: int, *, kernel: int, stride: int) -> nn.Module:
+    if kind not in BLOCKS:
+        raise ValueError(f"unknown block type {kind!r}; known: {', '.join(BLOCKS)}")
+    return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride)

@@ -1,0 +1,43 @@
+"""FlowNetS's encoder, with the block type injected: six stride-2 stages (1/2 ... 1/64)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+
+from .blocks import make_block
+from .layers import scaled
+
+# name, out channels, kernel, stride -- FlowNetS's conv1 ... conv6_1.
+STAGES = (
+    ("conv1", 64, 7, 2),
+    ("conv2", 128, 5, 2),
+    ("conv3", 256, 5, 2),
+    ("conv3_1", 256, 3, 1),
+    ("conv4", 512, 3, 2),
+    ("conv4_1", 512, 3, 1),
+    ("conv5", 512, 3, 2),
+    ("conv5_1", 512, 3, 1),
+    ("conv6", 1024, 3, 2),
+    ("conv6_1", 1024, 3, 1),
+)
+
+# The features the decoders read, by scale: 1/2 ... 1/64.
+SKIPS = ("conv1", "conv2", "conv3_1", "conv4_1", "conv5_1", "conv6_1")
+
+
+class Encoder(nn.Module):
+    def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6) -> None:
+        super().__init__()
+        self.channels: dict[str, int] = {}
+        cin = in_channels
+        for name, cout, kernel, stride in STAGES:
+            cout = scaled(cout, width)
+            self.add_module(name, make_block(block, cin, cout, kernel=kernel, stride=stride))
+            self.channels[name] = cin = cout
+
+    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        feats: dict[str, torch.Tensor] = {}
+        for name, *_ in STAGES:
+            x = feats[name] = getattr(self, name)(x)
+        return {k: feats[k] for k in SKIPS}

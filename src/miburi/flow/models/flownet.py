@@ -1,0 +1,82 @@
+"""The 17 networks of the paper as (encoder block, head) pairs, and their registration.
+
+FlowNet's conventions: both frames are stacked (early fusion, 6 channels), and the network
+predicts flow / 20 at every scale in full-resolution pixel units. The model pads any input to a
+multiple of 64 and crops back, so callers never see a size restriction.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .encoder import Encoder
+from .head_base import BaseHead
+from .head_mid import MidHead
+from .layers import Padder, check_pair
+from .registry import ModelInfo, register_model
+
+DIV_FLOW = 20.0
+HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid": (MidHead, False, True), "attmid": (MidHead, True, True)}
+
+
+class FlowNet(nn.Module):
+    """Encoder + head. Input RGB in [0,1]; FlowNet's own normalisation (x - 0.5) is applied here."""
+
+    def __init__(self, *, block: str, head: str, width: float = 1.0) -> None:
+        super().__init__()
+        if head not in HEADS:
+            raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
+        head_cls, attention, full_res = HEADS[head]
+        self.block, self.head_kind = block, head
+        self.encoder = Encoder(block=block, width=width)
+        self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
+
+    def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict:
+        check_pair(img1, img2)
+        padder = Padder(img1.shape, multiple=64)
+        x = padder(torch.cat([img1, img2], dim=1) - 0.5)
+        flows = [f * DIV_FLOW for f in self.head(self.encoder(x), x)]
+        finest = flows[0]
+        if finest.shape[-2:] != x.shape[-2:]:  # FlowNetS stops at 1/4: bilinear x4 as FlowNet does
+            finest = F.interpolate(finest, size=x.shape[-2:], mode="bilinear", align_corners=False)
+        return {"flow": padder.unpad(finest), "flows": flows, "padding": padder.pad}
+
+
+# Paper Table III: params and TITAN X seconds, where reported.
+_PAPER = {
+    "flownets": ("FlowNetS", 38.5e6, 0.080),
+    "flownext32": ("FlowNeXt32", 33.8e6, 0.066),
+    "flownext64": ("FlowNeXt64", 49.3e6, 0.071),
+    "flownetres": ("FlowNetRes", 52.2e6, 0.055),
+    "flownetinc": ("FlowNetInc", 25.9e6, 0.044),
+    "attflownext32": ("AttFlowNeXt32", 26.8e6, 0.060),
+    "attflownext64": ("AttFlowNeXt64", 42.3e6, 0.074),
+    "midflownext32": ("MidFlowNeXt32", 51.2e6, 0.055),
+    "midflownext64": ("MidFlowNeXt64", 66.8e6, 0.076),
+    "attmidflownext32": ("AttMidFlowNeXt32", 48.4e6, 0.074),
+    "attmidflownext64": ("AttMidFlowNeXt64", 64.0e6, 0.092),
+}
+_BLOCK_NAMES = {"res": "NetRes", "inc": "NetInc", "next32": "NeXt32", "next64": "NeXt64"}
+
+
+def _register(name: str, block: str, head: str) -> None:
+    paper_name, params, seconds = _PAPER.get(name, (None, None, None))
+    if paper_name is None:
+        prefix = {"base": "", "att": "Att", "mid": "Mid", "attmid": "AttMid"}[head]
+        paper_name = f"{prefix}Flow{_BLOCK_NAMES[block]}"
+
+    def build(*, width: float = 1.0) -> FlowNet:
+        return FlowNet(block=block, head=head, width=width)
+
+    build.__doc__ = f"{paper_name}: {block} encoder blocks, {head} head."
+    register_model(ModelInfo(name, build, paper_name, params, seconds, tags=(block, head)))
+
+
+_register("flownets", "s", "base")
+for _head in ("base", "att", "mid", "attmid"):
+    for _block in ("res", "inc", "next32", "next64"):
+        _prefix = "" if _head == "base" else _head
+        _suffix = {"res": "netres", "inc": "netinc", "next32": "next32", "next64": "next64"}[_block]
+        _register(f"{_prefix}flow{_suffix}", _block, _head)

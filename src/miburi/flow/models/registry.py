@@ -1,0 +1,56 @@
+"""Name -> builder registry, as timm/ptlflow do, so every command takes a model by name."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import torch.nn as nn
+
+from miburi.errors import MiburiError
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    name: str
+    builder: Callable[..., nn.Module]
+    paper_name: str
+    paper_params: float | None = None  # Table III of the paper, in parameters
+    paper_seconds: float | None = None  # Table III runtime on a TITAN X
+    tags: tuple[str, ...] = field(default_factory=tuple)
+
+
+_REGISTRY: dict[str, ModelInfo] = {}
+
+
+def register_model(info: ModelInfo) -> ModelInfo:
+    if info.name in _REGISTRY:
+        raise ValueError(f"model {info.name!r} registered twice")
+    _REGISTRY[info.name] = info
+    return info
+
+
+def list_models() -> list[str]:
+    return list(_REGISTRY)
+
+
+def model_info(name: str) -> ModelInfo:
+    key = name.lower()
+    if key not in _REGISTRY:
+        raise MiburiError(f"unknown flow model {name!r}; known: {', '.join(_REGISTRY)}")
+    return _REGISTRY[key]
+
+
+def create_model(name: str, width: float = 1.0, **kwargs) -> nn.Module:
+    """Build a registered network; `width` scales every channel count (1.0 = the paper's size)."""
+    info = model_info(name)
+    try:
+        width = float(width)
+    except (TypeError, ValueError):
+        raise MiburiError(f"width must be a number, got {width!r}") from None
+    if not width > 0 or width > 8:
+        raise MiburiError(f"width must be in (0, 8], got {width!r}")
+    model = info.builder(width=width, **kwargs)
+    model.model_name = info.name
+    model.width = width
+    return model

@@ -1,0 +1,81 @@
+"""Weights on disk: safetensors plus a small JSON model card, never pickles.
+
+`F.safetensors` sits beside `F.json` (keys at least model, width); the card is what lets
+`--weights F` alone name the network and its width.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+import torch.nn as nn
+
+from miburi.errors import MiburiError
+from miburi.utils.atomic import atomic_path, atomic_write_text
+
+
+def card_path(weights: str | Path) -> Path:
+    return Path(weights).with_suffix(".json")
+
+
+def read_card(weights: str | Path) -> dict:
+    path = card_path(weights)
+    if not path.exists():
+        return {}
+    try:
+        card = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise MiburiError(f"{path}: not a readable JSON model card ({exc})") from None
+    if not isinstance(card, dict):
+        raise MiburiError(f"{path}: model card must be a JSON object")
+    return card
+
+
+def save_weights(model: nn.Module, path: str | Path, card: dict) -> None:
+    """Write weights and card atomically; the card is written last so a card implies weights."""
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    state = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    with atomic_path(path) as tmp:
+        save_file(state, str(tmp))
+    atomic_write_text(card_path(path), json.dumps(card, indent=2, sort_keys=True) + "\n")
+
+
+def load_state(path: str | Path) -> dict[str, torch.Tensor]:
+    path = Path(path)
+    if not path.is_file():
+        raise MiburiError(f"{path}: weights file not found")
+    try:
+        if path.suffix == ".safetensors":
+            from safetensors.torch import load_file
+
+            return load_file(str(path))
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except MiburiError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any decoder failure means "not weights"
+        raise MiburiError(f"{path}: cannot read weights ({type(exc).__name__}: {str(exc)[:120]})") from None
+    for key in ("state_dict", "model"):
+        if isinstance(state, dict) and isinstance(state.get(key), dict):
+            state = state[key]
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise MiburiError(f"{path}: not a state dict of tensors")
+    # Lightning checkpoints prefix the module's attribute name.
+    if state and all(k.startswith("model.") for k in state):
+        state = {k[len("model.") :]: v for k, v in state.items()}
+    return state
+
+
+def load_into(model: nn.Module, path: str | Path) -> nn.Module:
+    state = load_state(path)
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if missing or unexpected:
+        sample = (list(missing) + list(unexpected))[:3]
+        raise MiburiError(
+            f"{path}: weights do not fit {getattr(model, 'model_name', type(model).__name__)} "
+            f"(width {getattr(model, 'width', '?')}): {len(missing)} missing, {len(unexpected)} unexpected keys, e.g. {sample}"
+        )
+    return model
