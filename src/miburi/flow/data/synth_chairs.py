@@ -129,25 +129,17 @@ def generate_chairs(out: str | os.PathLike, *, pairs: int, width: int = 512, hei
     job = _Job(out, int(seed), int(width), int(height), bool(photometric), tuple(images))
     workers = max(1, min(workers or len(os.sched_getaffinity(0)), len(todo) or 1))
     start = time.perf_counter()
-    bar = None
-    if len(todo) > 0:
-        if workers == 1:
-            _init_worker()
-            results = map(partial(_write_pair, job), todo)
-            pool = None
-        else:  # fork: workers inherit the imports; the pool exists before tqdm starts its thread
-            method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-            pool = mp.get_context(method).Pool(workers, initializer=_init_worker)
-            results = pool.imap_unordered(partial(_write_pair, job), todo, chunksize=2)
-        try:
-            bar = tqdm(results, total=len(todo), unit="pair", disable=not progress,
-                       desc=f"chairs {width}x{height}", dynamic_ncols=True)
-            for _ in bar:
+    bar = partial(tqdm, total=len(todo), unit="pair", disable=not progress or not todo,
+                  desc=f"chairs {width}x{height}", dynamic_ncols=True)
+    if workers == 1:
+        _init_worker()
+        for _ in bar(map(partial(_write_pair, job), todo)):
+            pass
+    else:  # fork: workers inherit the imports; the pool exists before tqdm starts its thread
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        with mp.get_context(method).Pool(workers, initializer=_init_worker) as pool:
+            for _ in bar(pool.imap_unordered(partial(_write_pair, job), todo, chunksize=2)):
                 pass
-        finally:
-            if pool is not None:
-                pool.terminate() if bar is None or bar.n < len(todo) else pool.close()
-                pool.join()
     seconds = time.perf_counter() - start
     labels = split_labels(pairs, test_fraction=test_fraction, seed=seed)
     atomic_write_text(out / SPLIT_FILE, "".join(f"{v}\n" for v in labels))

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from miburi.flow.data.textures import random_shape, random_texture
+from miburi.flow.io import read_image
 
 _PAD = 2  # empty border round each object patch so bilinear sampling fades alpha to zero
 _BG_MARGIN = 32  # background texture extends past the frame; reflection covers the rest
@@ -64,8 +65,7 @@ def _sample_motion(rng: np.random.Generator, centre, *, unit: float, rot_sd: flo
 
 @functools.lru_cache(maxsize=16)
 def _load_image(path: str) -> np.ndarray:
-    from miburi.flow.io import read_image  # imported late: the io module is optional for rendering
-
+    """Decoded once per worker: a pair crops several layers from a handful of images."""
     return read_image(path)
 
 

@@ -54,12 +54,12 @@ def _coords(rng: Rng, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
 def _stripes(rng: Rng, h: int, w: int) -> np.ndarray:
     u, _ = _coords(rng, h, w)
     wobble = value_noise(rng, h, w, octaves=3, base=48) * rng.uniform(0, 12)
-    return 0.5 + 0.5 * np.sin((u + wobble) * (2 * np.pi / rng.uniform(10, 48)))
+    return 0.5 + 0.5 * np.sin((u + wobble) * (2 * np.pi / rng.uniform(16, 64)))
 
 
 def _checkers(rng: Rng, h: int, w: int) -> np.ndarray:
     u, v = _coords(rng, h, w)
-    p = 2 * np.pi / rng.uniform(12, 64)
+    p = 2 * np.pi / rng.uniform(16, 64)
     return np.clip(0.5 + 1.5 * np.sin(u * p) * np.sin(v * p), 0, 1)
 
 

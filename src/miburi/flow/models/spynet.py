@@ -52,7 +52,7 @@ class SpyNet(nn.Module):
             a, b = pyramid[k]
             if flow.shape[-2:] != a.shape[-2:]:
                 flow = 2.0 * F.interpolate(flow, size=a.shape[-2:], mode="bilinear", align_corners=False)
-            warped, _ = backward_warp(b, flow)
+            warped, _ = backward_warp(b, flow, exact=False)  # grid_sample: fast, ~1e-4 px
             flow = flow + self.G[k](torch.cat([a, warped, flow], dim=1))
             flows.append(flow * 2**k)  # in full-resolution pixels, like the FlowNets
         return {"flow": padder.unpad(flow), "flows": flows[::-1], "padding": padder.pad}

@@ -1,0 +1,26 @@
+# miburi: the two commands of the README work from nothing (they create .venv and install).
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+
+.PHONY: demo test install bench results-flow clean
+
+install: $(STAMP)
+
+# torch first, pinned to the CPU build on disk; then the package with its extras. A range on
+# torch in pyproject keeps pip from replacing it with a CUDA build.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --disable-pip-version-check torch==2.13.0
+	$(BIN)/pip install -q --disable-pip-version-check -e ".[train,test]"
+	rm -f $(VENV)/.installed-*; touch $@
+
+demo: $(STAMP)
+	$(BIN)/miburi demo --out out/demo
+
+test: $(STAMP)
+	$(BIN)/pytest
+
+clean:
+	rm -rf out .pytest_cache

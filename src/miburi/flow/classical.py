@@ -1,0 +1,110 @@
+"""Classical (non-learned) flow methods behind the same nn.Module contract as the networks.
+
+They are the baselines of the paper's Table IV ("TSN (default)" uses TV-L1) and a CPU fallback
+for live use, so anything that accepts a flow network accepts these unchanged:
+``method(img1, img2)`` with (B,3,H,W) float RGB in [0,1] -> ``{"flow": (B,2,H,W) float32}``
+in pixels, flow from img1 to img2 (img1(x) ~ img2(x + flow(x))). OpenCV works on 8-bit grey
+images one pair at a time, so a batch is a loop; the result lands on the input's device.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from miburi.errors import MiburiError
+
+# Farneback: pyramid scale 0.5, 3 levels, window 15, 3 iterations, poly_n 5, poly_sigma 1.2 —
+# the values of OpenCV's own sample and most tutorials
+_FARNEBACK = dict(pyr_scale=0.5, levels=3, winsize=15, iterations=3, poly_n=5, poly_sigma=1.2, flags=0)
+_DIS_PRESETS = {
+    "dis-ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+    "dis-fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
+    "dis-medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+}
+
+
+def _to_grey_u8(batch: torch.Tensor) -> list[np.ndarray]:
+    """(B,3|1,H,W) float [0,1] -> B uint8 grey images (OpenCV's methods want 8-bit grey)."""
+    arr = batch.detach().to("cpu", torch.float32).clamp(0, 1).mul(255).round().to(torch.uint8).numpy()
+    if arr.shape[1] == 1:
+        return [np.ascontiguousarray(a[0]) for a in arr]
+    return [cv2.cvtColor(np.ascontiguousarray(a.transpose(1, 2, 0)), cv2.COLOR_RGB2GRAY) for a in arr]
+
+
+class ClassicalFlow(nn.Module):
+    """Runs a per-pair OpenCV flow function over a batch. Holds no parameters and no cv2 state
+    (solvers are built per call, cheaply), so the module can be deep-copied and pickled."""
+
+    def __init__(self, name: str, *, threads: int | None = None) -> None:
+        super().__init__()
+        self.name = name  # the function is looked up by name so the module stays picklable
+        self.threads = threads
+
+    def extra_repr(self) -> str:
+        return f"name={self.name!r}, threads={self.threads}"
+
+    def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict[str, torch.Tensor]:
+        if img1.ndim != 4 or img1.shape != img2.shape or img1.shape[1] not in (1, 3):
+            raise ValueError(f"need two (B,3,H,W) images of the same shape, "
+                             f"got {tuple(img1.shape)} and {tuple(img2.shape)}")
+        b, _, h, w = img1.shape
+        if self.name == "zero":
+            return {"flow": torch.zeros(b, 2, h, w, dtype=torch.float32, device=img1.device)}
+        before = cv2.getNumThreads()
+        if self.threads is not None:
+            cv2.setNumThreads(self.threads)
+        try:
+            fn = _REGISTRY[self.name]
+            flows = [fn(a, c) for a, c in zip(_to_grey_u8(img1), _to_grey_u8(img2))]
+        finally:
+            if self.threads is not None:
+                cv2.setNumThreads(before)
+        out = torch.from_numpy(np.stack(flows).astype(np.float32, copy=False)).permute(0, 3, 1, 2)
+        return {"flow": out.contiguous().to(img1.device)}
+
+
+def _tvl1(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # OpenCV defaults (tau .25, lambda .15, theta .3, 5 scales, 5 warps, eps .01): what
+    # TSN's dense_flow / denseflow extraction runs
+    return cv2.optflow.DualTVL1OpticalFlow_create().calc(a, b, None)
+
+
+def _farneback(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return cv2.calcOpticalFlowFarneback(a, b, None, **_FARNEBACK)
+
+
+def _dis(preset: int) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    def run(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return cv2.DISOpticalFlow_create(preset).calc(a, b, None)
+    return run
+
+
+def _zero(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.zeros(a.shape + (2,), np.float32)
+
+
+_REGISTRY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    "tvl1": _tvl1,
+    "farneback": _farneback,
+    **{name: _dis(preset) for name, preset in _DIS_PRESETS.items()},
+    "zero": _zero,
+}
+
+
+def list_classical() -> list[str]:
+    """Names accepted by :func:`create_classical`."""
+    return list(_REGISTRY)
+
+
+def create_classical(name: str, *, threads: int | None = None) -> ClassicalFlow:
+    """Build a classical flow method; ``threads`` sets cv2's thread count during each call."""
+    if name not in _REGISTRY:
+        raise MiburiError(f"unknown classical flow method {name!r}; known: {', '.join(_REGISTRY)}")
+    if threads is not None and threads < 0:
+        raise MiburiError(f"threads must be >= 0, got {threads}")
+    return ClassicalFlow(name, threads=threads)
