@@ -132,16 +132,18 @@ def test_chairs_bad_split_file_names_it(tmp_path):
         FlyingChairs(tmp_path)
 
 
-def test_sintel_masks_and_invalid(tmp_path):
+def test_sintel_occlusion_and_invalid_masks(tmp_path):
     truth = make_sintel(tmp_path)
     ds = Sintel(tmp_path, pass_name="final")
     assert ds.names == ["alley_1/frame_0001", "alley_1/frame_0002"]
     for i, name in enumerate(ds.names):
         f, occ, inv = truth[name]
-        _check_sample(ds[i], f, ~inv)
+        _check_sample(ds[i], f)  # every pixel counts, as in the published Sintel-training EPE
         masks = ds.masks(i)
+        assert set(masks) == {"occ", "invalid", "boundary"}
         np.testing.assert_array_equal(masks["occ"], occ)
-        assert masks["boundary"].shape == (H, W) and not masks["boundary"][inv].any()
+        np.testing.assert_array_equal(masks["invalid"], inv)
+        np.testing.assert_array_equal(masks["boundary"], motion_boundary_mask(f))
     assert Sintel(tmp_path / "training").names == ds.names  # ROOT may be training/
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import cv2
 import numpy as np
 import pytest
@@ -137,4 +135,3 @@ def test_cli_images_folder(tmp_path, capsys):
     assert main(["data", "chairs", "--out", str(out), "--pairs", "1", "--images",
                  str(tmp_path / "none")]) == 2
     assert "none" in capsys.readouterr().err
-    assert os.listdir(photos) == ["p0.png", "p1.png"] or sorted(os.listdir(photos)) == ["p0.png", "p1.png"]

@@ -17,8 +17,14 @@ from miburi.errors import MiburiError
 COMMANDS: dict[str | None, tuple[str, list[str]]] = {
     "flow": ("optical flow: models, inference, evaluation, training", ["miburi.cli.flow", "miburi.cli.flow_train"]),
     "data": ("generate and convert data sets", ["miburi.cli.data_chairs", "miburi.cli.data_gestures"]),
-    "gesture": ("gesture recognition: flow extraction, TSN, baselines", ["miburi.cli.gesture"]),
-    None: ("", ["miburi.cli.toplevel", "miburi.cli.record"]),
+    "gesture": (
+        "gesture recognition: flow extraction, TSN, baselines",
+        ["miburi.cli.gesture", "miburi.cli.gesture_tsn", "miburi.cli.gesture_idt"],
+    ),
+    None: (
+        "",
+        ["miburi.cli.toplevel", "miburi.cli.record", "miburi.cli.run", "miburi.cli.robot_sim", "miburi.cli.bench", "miburi.cli.export"],
+    ),
 }
 
 

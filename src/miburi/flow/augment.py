@@ -20,9 +20,9 @@ import math
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 
 from miburi.errors import DataError
-from miburi.flow.warp import backward_warp
 
 
 @dataclass(frozen=True)
@@ -106,26 +106,25 @@ def sample_geometry(g: torch.Generator, *, src_hw, crop_hw, cfg: AugmentConfig):
 
 
 def _grid(h: int, w: int, batch: int, device) -> torch.Tensor:
-    ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float64), torch.arange(w, dtype=torch.float64), indexing="ij")
+    ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
     return torch.stack([xs, ys]).to(device).expand(batch, 2, h, w)
 
 
-def _apply(a: torch.Tensor, c: torch.Tensor, p: torch.Tensor, c_out: torch.Tensor) -> torch.Tensor:
-    """a (B,2,2) @ (p - c_out) + c for p (B,2,H,W)."""
-    return torch.einsum("bij,bjhw->bihw", a, p - c_out.view(1, 2, 1, 1)) + c.view(-1, 2, 1, 1)
+def _apply(a: torch.Tensor, c: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """a (B,2,2) @ p + c for points p (B,2,H,W)."""
+    return torch.einsum("bij,bjhw->bihw", a, p) + c.view(-1, 2, 1, 1)
 
 
-def _sample(img: torch.Tensor, coords: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
-    """img at absolute source coords (B,2,h,w), via backward_warp's exact bilinear sampling."""
-    b, _, h, w = coords.shape
+def _sample(img: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
+    """Bilinear samples of img (B,C,H,W) at absolute pixel coords (B,2,h,w), zeros outside.
+
+    grid_sample's normalised coordinates are good to ~1e-4 px, far below what augmentation
+    needs, and it is an order of magnitude faster than warp.backward_warp's exact gather here.
+    """
     src_h, src_w = img.shape[-2:]
-    full = torch.zeros(b, 2, src_h, src_w, dtype=coords.dtype, device=coords.device)
-    # backward_warp samples at x + flow(x) on img's own grid; place the crop in the top-left
-    if h > src_h or w > src_w:
-        raise ValueError("crop larger than source")
-    full[:, :, :h, :w] = coords - grid[:, :, :h, :w]
-    out, _ = backward_warp(img.to(coords.dtype), full)
-    return out[..., :h, :w]
+    scale = torch.tensor([2.0 / max(src_w - 1, 1), 2.0 / max(src_h - 1, 1)], device=coords.device).view(1, 2, 1, 1)
+    grid = (coords * scale - 1.0).permute(0, 2, 3, 1)
+    return F.grid_sample(img.float(), grid.float(), mode="bilinear", padding_mode="zeros", align_corners=True)
 
 
 def geometric(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, cfg: AugmentConfig):
@@ -136,28 +135,31 @@ def geometric(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, c
         raise DataError(f"sample of {sw}x{sh} is smaller than the training crop {w}x{h}")
     if not cfg.geometric:
         return random_crop(img1, img2, flow, valid, crop_hw=crop_hw, generator=generator)
+    dev = img1.device
     params = [sample_geometry(generator, src_hw=(sh, sw), crop_hw=crop_hw, cfg=cfg) for _ in range(b)]
-    a1 = torch.stack([p[0] for p in params]).to(img1.device)
-    c = torch.stack([p[1] for p in params]).to(img1.device)
-    rel = torch.stack([p[2] for p in params]).to(img1.device)
-    c_out = torch.tensor([(w - 1) / 2, (h - 1) / 2], dtype=torch.float64, device=img1.device)
-    grid = _grid(sh, sw, b, img1.device)
-    p = grid[:, :, :h, :w]
-    s1 = _apply(a1, c, p, c_out)
-    p2 = torch.einsum("bij,bjhw->bihw", rel[:, :2, :2], p) + rel[:, :2, 2].view(b, 2, 1, 1)
-    s2 = _apply(a1, c, p2, c_out)
-    v = valid.unsqueeze(1).to(torch.float64)
-    sampled = _sample(torch.cat([flow.to(torch.float64) * v, v], 1), s1, grid)
-    v1 = sampled[:, 2]
-    f1 = sampled[:, :2] / v1.clamp_min(1e-9).unsqueeze(1)
+    a1 = torch.stack([p[0] for p in params])
+    c = torch.stack([p[1] for p in params])
+    rel = torch.stack([p[2] for p in params])
+    c_out = torch.tensor([(w - 1) / 2, (h - 1) / 2], dtype=torch.float64)
+    # T1 p = A1 p + (c - A1 c_out); T2 p = T1 (R p + r); the inverse maps frame 2's source back
+    t1 = c - torch.einsum("bij,j->bi", a1, c_out)
+    a2 = a1 @ rel[:, :2, :2]
+    t2 = torch.einsum("bij,bj->bi", a1, rel[:, :2, 2]) + t1
+    a2_inv = torch.linalg.inv(a2)
+    f32 = lambda t: t.to(dev, torch.float32)  # noqa: E731
+    p = _grid(h, w, b, dev)
+    s1 = _apply(f32(a1), f32(t1), p)
+    s2 = _apply(f32(a2), f32(t2), p)
+    v = valid.unsqueeze(1).float()
+    sampled = _sample(torch.cat([img1.float(), flow.float() * v, v], 1), s1)
+    v1 = sampled[:, 5]
+    f1 = sampled[:, 3:5] / v1.clamp_min(1e-6).unsqueeze(1)
     # where frame 1's pixel lands in frame 2's source, mapped back into frame 2's crop
-    x2 = s1 + f1
-    local = torch.einsum("bij,bjhw->bihw", torch.linalg.inv(a1), x2 - c.view(b, 2, 1, 1)) + c_out.view(1, 2, 1, 1)
-    q = torch.einsum("bij,bjhw->bihw", torch.linalg.inv(rel[:, :2, :2]), local - rel[:, :2, 2].view(b, 2, 1, 1))
-    new_valid = (v1 > 1 - 1e-6).to(valid.dtype)
+    q = _apply(f32(a2_inv), f32(-torch.einsum("bij,bj->bi", a2_inv, t2)), s1 + f1)
+    new_valid = (v1 > 1 - 1e-4).to(valid.dtype)
     new_flow = ((q - p) * new_valid.unsqueeze(1)).to(flow.dtype)
-    out1 = _sample(img1, s1, grid).to(img1.dtype)
-    out2 = _sample(img2, s2, grid).to(img2.dtype)
+    out1 = sampled[:, :3].to(img1.dtype)
+    out2 = _sample(img2, s2).to(img2.dtype)
     return out1, out2, new_flow, new_valid
 
 

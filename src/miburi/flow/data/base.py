@@ -30,7 +30,6 @@ class PairFiles:
     img2: Path
     flow: Path
     masks: dict[str, tuple[Path, str]] = field(default_factory=dict)
-    invalid: Path | None = None  # a PNG whose white pixels have no usable ground truth
 
 
 def require_dir(path: Path, what: str) -> Path:
@@ -83,8 +82,6 @@ class FlowDataset(Dataset):
             return self._last[1], self._last[2]
         files = self.samples[index]
         flow, valid = read_flow(files.flow)
-        if files.invalid is not None:
-            valid &= ~self._read_mask(files.invalid, "white", flow, valid)
         self._last = (index, flow, valid)
         return flow, valid
 

@@ -1,9 +1,10 @@
 """MPI-Sintel training set (clean or final pass), as published.
 
 ``ROOT/training/<pass>/<scene>/frame_XXXX.png`` with ``training/flow/<scene>/frame_XXXX.flo``
-(frame XXXX to XXXX+1). ``training/occlusions`` gives the "occ" evaluation mask and
-``training/invalid`` marks pixels without usable ground truth (excluded from `valid`), when
-those folders exist. ROOT may also point at ``training/`` itself.
+(frame XXXX to XXXX+1). ``training/occlusions`` and ``training/invalid`` give the "occ" and
+"invalid" evaluation masks where those folders exist. `valid` stays every finite pixel, as in
+FlowNet's (and the paper's) Sintel-training EPE, so numbers compare with published ones; the
+"invalid" mask lets evaluation report the rest separately. ROOT may point at ``training/``.
 """
 
 from __future__ import annotations
@@ -44,11 +45,11 @@ class Sintel(FlowDataset):
                     if name not in images:
                         raise MiburiError(f"{img_dir / scene / name}: expected image is missing "
                                           f"(for {flow_dir / scene / flo})")
-                masks = {"occ": (occ_dir / scene / (stem + ".png"), "white")} if stem + ".png" in occ else {}
-                samples.append(PairFiles(
-                    f"{scene}/{stem}", img_dir / scene / (stem + ".png"), img_dir / scene / nxt,
-                    flow_dir / scene / flo, masks,
-                    inv_dir / scene / (stem + ".png") if stem + ".png" in inv else None))
+                masks = {key: (folder / scene / (stem + ".png"), "white")
+                         for key, folder, names in (("occ", occ_dir, occ), ("invalid", inv_dir, inv))
+                         if stem + ".png" in names}
+                samples.append(PairFiles(f"{scene}/{stem}", img_dir / scene / (stem + ".png"),
+                                         img_dir / scene / nxt, flow_dir / scene / flo, masks))
         super().__init__(samples, root=root,
                          what=f"{flow_dir}/<scene>/frame_XXXX.flo with {pass_name} images")
         self.pass_name = pass_name

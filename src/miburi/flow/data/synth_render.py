@@ -101,10 +101,12 @@ def _warp_roi(rgba: np.ndarray, m: np.ndarray, width: int, height: int):
 
 def _affine_flow(a: np.ndarray, ys: slice, xs: slice) -> np.ndarray:
     """A(x) - x over a box of frame-1 pixels, as float32 (h, w, 2)."""
-    y, x = np.mgrid[ys, xs].astype(np.float64)
-    u = (a[0, 0] - 1) * x + a[0, 1] * y + a[0, 2]
-    v = a[1, 0] * x + (a[1, 1] - 1) * y + a[1, 2]
-    return np.stack([u, v], -1).astype(np.float32)
+    y = np.arange(ys.start, ys.stop, dtype=np.float64)[:, None]
+    x = np.arange(xs.start, xs.stop, dtype=np.float64)[None, :]
+    flow = np.empty((len(y), x.shape[1], 2), np.float32)
+    flow[..., 0] = (a[0, 0] - 1) * x + a[0, 1] * y + a[0, 2]
+    flow[..., 1] = a[1, 0] * x + (a[1, 1] - 1) * y + a[1, 2]
+    return flow
 
 
 def render_pair(rng: np.random.Generator, *, width: int = 512, height: int = 384,
@@ -130,14 +132,14 @@ def render_pair(rng: np.random.Generator, *, width: int = 512, height: int = 384
     flow = _affine_flow(a_bg, slice(0, height), slice(0, width))
 
     short = min(width, height)
-    for k in range(1, int(rng.integers(3, 9)) + 1):
-        side = rng.uniform(0.15, 0.45) * short
+    for k in range(1, int(rng.integers(4, 13)) + 1):
+        side = rng.uniform(0.2, 0.6) * short
         aspect = float(np.exp(rng.normal(0, 0.3)))
         h, w = max(4, int(side / np.sqrt(aspect))), max(4, int(side * np.sqrt(aspect)))
         rgba = np.empty((h + 2 * _PAD, w + 2 * _PAD, 4), np.float32)
         rgba[..., :3] = _texture(rng, images, h + 2 * _PAD, w + 2 * _PAD)
         rgba[..., 3] = np.pad(random_shape(rng, h, w), _PAD)
-        pos = (rng.uniform(-0.1, 1.1) * width, rng.uniform(-0.1, 1.1) * height)
+        pos = (rng.uniform(0.0, 1.0) * width, rng.uniform(0.0, 1.0) * height)
         place = _affine(angle=rng.uniform(0, 2 * np.pi), scale=1.0, tx=pos[0] - (w / 2 + _PAD),
                         ty=pos[1] - (h / 2 + _PAD), centre=(w / 2 + _PAD, h / 2 + _PAD))
         a_obj = _sample_motion(rng, pos, unit=unit, rot_sd=np.radians(7), scale_sd=0.08,
@@ -147,8 +149,8 @@ def render_pair(rng: np.random.Generator, *, width: int = 512, height: int = 384
             if warped is None:
                 continue
             roi, out = warped
-            alpha = out[..., 3:]
-            frames[f][roi] = frames[f][roi] * (1 - alpha) + out[..., :3] * alpha
+            alpha, region = out[..., 3:], frames[f][roi]
+            region += (out[..., :3] - region) * alpha  # "over" compositing, in place
             cover = alpha[..., 0] >= 0.5
             layer_maps[f][roi][cover] = k
             if f == 0:

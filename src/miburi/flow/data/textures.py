@@ -39,9 +39,10 @@ def _palette(rng: Rng, n: int) -> np.ndarray:
 
 
 def _ramp(t: np.ndarray, colours: np.ndarray) -> np.ndarray:
-    """Map a [0, 1] scalar field through a piecewise-linear colour ramp."""
-    xs = np.linspace(0.0, 1.0, len(colours))
-    return np.stack([np.interp(t, xs, colours[:, c]).astype(np.float32) for c in range(3)], -1)
+    """Map a [0, 1] scalar field through a piecewise-linear colour ramp (a 1024-entry table)."""
+    xs, levels = np.linspace(0.0, 1.0, len(colours)), np.linspace(0.0, 1.0, 1024)
+    lut = np.stack([np.interp(levels, xs, colours[:, c]) for c in range(3)], -1).astype(np.float32)
+    return lut[np.clip(t * 1023 + 0.5, 0, 1023).astype(np.int32)]
 
 
 def _coords(rng: Rng, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:

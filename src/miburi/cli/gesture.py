@@ -1,0 +1,60 @@
+"""`miburi gesture extract-flow`: videos -> TSN flow cache (TSN commands live in other files)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from miburi.cli.flow import parse_size, positive_float
+from miburi.errors import MiburiError
+
+
+# kept here (not imported from gesture.data.spec) so building the parser does not load cv2
+SPEC_HELP = ("miburi:ROOT[:train|test|all], isogd:ROOT:train|valid|test, ucf:ROOT:train|test|LISTFILE, "
+             "folder:ROOT; join several with '+'")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("extract-flow", help="compute optical flow of every video into a TSN flow cache",
+                       description="Writes DIR/<clip_id>/flow_x_00001.jpg ... (or flow.npy) and a .done "
+                                   "marker per clip; a rerun skips finished clips.")
+    p.add_argument("--dataset", required=True, help=SPEC_HELP)
+    p.add_argument("--flow", required=True, metavar="METHOD", help="flow network (see `miburi flow models`) "
+                   "or classical method (tvl1, farneback, dis-fast, ...)")
+    p.add_argument("--weights", help="safetensors weights for a network")
+    p.add_argument("--width", type=positive_float, help="network channel width (default: from the weights' card)")
+    p.add_argument("--size", default="340x256", help="frame size WxH the flow is computed at (default 340x256, TSN's)")
+    p.add_argument("--out", required=True, help="cache folder")
+    p.add_argument("--format", choices=("jpg", "npy"), default="jpg",
+                   help="jpg: TSN's 8-bit images (±20 px); npy: float16 arrays (default jpg)")
+    p.add_argument("--batch", type=int, default=8, help="frame pairs per forward pass (default 8)")
+    p.add_argument("--limit", type=int, help="only the first N videos")
+    p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_extract_flow)
+
+
+def cmd_extract_flow(args) -> int:
+    from miburi.flow.methods import load_method
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.extract import LOG, extract_dataset
+
+    size = parse_size(args.size)
+    if args.batch < 1:
+        raise MiburiError(f"--batch must be >= 1, got {args.batch}")
+    if args.limit is not None and args.limit < 1:
+        raise MiburiError(f"--limit must be >= 1, got {args.limit}")
+    dataset = parse_gesture_spec(args.dataset).head(args.limit)
+    method = load_method(args.flow, weights=args.weights, width=args.width)
+    name = getattr(method, "model_name", None) or args.flow.lower()
+    t0 = time.perf_counter()
+    s = extract_dataset(dataset, method, args.out, method_name=name, size=size, fmt=args.format,
+                        batch=args.batch, device=args.device, progress=not args.quiet)
+    wall = time.perf_counter() - t0
+    per = [m["seconds"] for m in s.done]
+    mean = f", {sum(per) / len(per):.2f} s/video (decode + flow)" if per else ""
+    print(f"extracted {len(s.done)}, already done {s.skipped}, failed {len(s.failed)} of {len(dataset)} videos "
+          f"in {wall:.1f} s{mean}; log: {args.out}/{LOG}")
+    for path, reason in s.failed:
+        print(f"  failed: {reason}", file=sys.stderr)
+    return 0 if s.ok else 2

@@ -1,0 +1,109 @@
+"""What a training run is: one dataclass, stored in every checkpoint, so `--resume` needs no flags."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from miburi.errors import MiburiError
+
+PRECISIONS = ("auto", "bf16", "fp32", "16-mixed")
+# settings that decide the data order or the optimisation: a resumed run may not change them
+FIXED_ON_RESUME = ("model", "width", "dataset", "batch", "crop", "lr", "weight_decay", "schedule", "augment", "seed")
+
+
+@dataclass
+class TrainConfig:
+    model: str
+    dataset: str
+    out: str
+    width: float = 1.0
+    val: str | None = None
+    val_limit: int | None = None
+    steps: int | None = None  # None: the schedule's own length (scaled: 2000)
+    batch: int = 8
+    crop: tuple[int, int] = (320, 448)  # H, W
+    lr: float = 1e-4
+    weight_decay: float = 4e-4
+    schedule: str = "scaled"
+    augment: str = "flownet"
+    precision: str = "auto"
+    devices: int = 1
+    workers: int = 0
+    seed: int = 0
+    val_every: int = 1000
+    log_every: int = 50
+    ckpt_every: int = 200
+    progress: bool = True
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["crop"] = list(self.crop)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        d = {k: v for k, v in d.items() if k in known}
+        d["crop"] = tuple(d.get("crop", (320, 448)))
+        return cls(**d)
+
+    @property
+    def out_dir(self) -> Path:
+        return Path(self.out)
+
+
+def parse_crop(text: str) -> tuple[int, int]:
+    """'HxW' -> (H, W), multiples of 64 not required (the networks pad)."""
+    try:
+        h, w = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise MiburiError(f"--crop must be HxW, e.g. 320x448, got {text!r}") from None
+    if h < 32 or w < 32:
+        raise MiburiError(f"--crop must be at least 32x32, got {text}")
+    return h, w
+
+
+def cpu_has_bf16() -> bool:
+    """AMX or AVX512-BF16: CPU autocast to bf16 then runs ~3x faster than fp32 convolutions."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return bool(flags & {"amx_bf16", "avx512_bf16"})
+    except OSError:
+        pass
+    return False
+
+
+def resolve_precision(name: str, *, accelerator: str) -> str:
+    """`auto|bf16|fp32|16-mixed` -> a Lightning precision string for this machine."""
+    if name not in PRECISIONS:
+        raise MiburiError(f"--precision must be one of {', '.join(PRECISIONS)}, got {name!r}")
+    if name == "fp32":
+        return "32-true"
+    if name == "bf16":
+        return "bf16-mixed"
+    if name == "16-mixed":
+        if accelerator == "cpu":
+            raise MiburiError("--precision 16-mixed needs a GPU; use bf16 or fp32 on a CPU")
+        return "16-mixed"
+    if accelerator == "gpu":
+        return "bf16-mixed" if torch.cuda.is_bf16_supported() else "32-true"
+    return "bf16-mixed" if cpu_has_bf16() else "32-true"
+
+
+def accelerator() -> str:
+    return "gpu" if torch.cuda.is_available() else "cpu"
+
+
+def default_workers() -> int:
+    """Loader processes: none on a 2-core machine (both cores train), else up to 4."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return 0 if cores <= 2 else min(4, cores // 2)
