@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from miburi.cli.main import main
+from miburi.errors import MiburiError
 from miburi.flow.data import FlyingChairs, parse_dataset_spec
 from miburi.flow.data.synth_chairs import generate_chairs, pair_done, pair_paths, split_labels
 from miburi.flow.data.synth_render import pair_rng, render_pair
@@ -78,7 +79,7 @@ def test_same_seed_same_bytes_any_workers(tmp_path):
     generate_chairs(b, pairs=4, width=48, height=32, seed=11, workers=2, progress=False)
     generate_chairs(c, pairs=4, width=48, height=32, seed=12, workers=1, progress=False)
     files = _read_all(a)
-    assert len(files) == 13 and files == _read_all(b)
+    assert len(files) == 14 and files == _read_all(b)
     assert files["data/00001_img1.ppm"] != _read_all(c)["data/00001_img1.ppm"]
 
 
@@ -100,6 +101,8 @@ def test_resume_regenerates_only_missing_pairs(tmp_path):
         for p in pair_paths(tmp_path, i)[:2]:
             assert p.stat().st_mtime_ns == stamps[p]
     assert generate_chairs(tmp_path, **kw)["generated"] == 0
+    with pytest.raises(MiburiError, match="seed 3 .now 4."):  # no silent mixing of two sets
+        generate_chairs(tmp_path, **{**kw, "seed": 4})
 
 
 def test_split_file_is_deterministic():

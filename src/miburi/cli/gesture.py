@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 from miburi.cli.flow import parse_size, positive_float
 from miburi.errors import MiburiError
@@ -47,9 +48,11 @@ def cmd_extract_flow(args) -> int:
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
     method = load_method(args.flow, weights=args.weights, width=args.width)
     name = getattr(method, "model_name", None) or args.flow.lower()
+    # what makes two caches differ beyond the method's name: resuming must not mix them
+    tags = {"net_width": getattr(method, "width", None), "weights": Path(args.weights).name if args.weights else None}
     t0 = time.perf_counter()
     s = extract_dataset(dataset, method, args.out, method_name=name, size=size, fmt=args.format,
-                        batch=args.batch, device=args.device, progress=not args.quiet)
+                        batch=args.batch, device=args.device, tags=tags, progress=not args.quiet)
     wall = time.perf_counter() - t0
     per = [m["seconds"] for m in s.done]
     mean = f", {sum(per) / len(per):.2f} s/video (decode + flow)" if per else ""

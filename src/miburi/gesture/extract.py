@@ -43,8 +43,8 @@ def _size_text(size: Size | None) -> str:
     return "native" if size is None else f"{size[0]}x{size[1]}"
 
 
-def _check_compatible(marker: dict, *, method: str, size: Size | None, fmt: str, where: Path) -> None:
-    want = {"method": method, "size": _size_text(size), "format": fmt}
+def _check_compatible(marker: dict, *, method: str, size: Size | None, fmt: str, tags: dict, where: Path) -> None:
+    want = {"method": method, "size": _size_text(size), "format": fmt, **tags}
     have = {k: marker.get(k) for k in want}
     if have != want:
         raise MiburiError(f"{where}: already extracted with {have}, not {want}; use another --out")
@@ -62,9 +62,10 @@ def _to_tensor(frames: list[np.ndarray], device: torch.device) -> torch.Tensor:
 
 def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, method_name: str,
                  size: Size | None = (340, 256), fmt: str = "jpg", batch: int = 8,
-                 device: str | torch.device = "cpu") -> dict:
+                 device: str | torch.device = "cpu", tags: dict | None = None) -> dict:
     """Extract one video; returns its done marker. Raises DataError for an unusable video
-    (its partial outputs are removed first)."""
+    (its partial outputs are removed first). `tags` (e.g. weights, network width) are stored in
+    the marker and must match on resume."""
     device = torch.device(device)
     target = clip_dir(out, item.clip_id)
     writer = ClipWriter(target, fmt)
@@ -115,13 +116,14 @@ def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, m
         "size": _size_text(size), "width": int(shape[1]), "height": int(shape[0]), "frames": n_frames,
         "fps": info.fps, "seconds": round(t_decode + t_flow, 4), "decode_seconds": round(t_decode, 4),
         "flow_seconds": round(t_flow, 4), "write_seconds": round(t_write, 4), "device": str(device),
+        **(tags or {}),
     }
     return writer.finish(marker)
 
 
 def extract_dataset(dataset: GestureDataset, method: torch.nn.Module, out: str | Path, *, method_name: str,
                     size: Size | None = (340, 256), fmt: str = "jpg", batch: int = 8,
-                    device: str | torch.device = "cpu", progress: bool = True,
+                    device: str | torch.device = "cpu", tags: dict | None = None, progress: bool = True,
                     warn: Callable[[str], None] | None = None) -> ExtractSummary:
     """Extract every clip not yet done; a clip done with another method/size/format is an error."""
     if batch < 1:
@@ -137,12 +139,12 @@ def extract_dataset(dataset: GestureDataset, method: torch.nn.Module, out: str |
         target = clip_dir(out, item.clip_id)
         marker = read_marker(target)
         if marker is not None:
-            _check_compatible(marker, method=method_name, size=size, fmt=fmt, where=target)
+            _check_compatible(marker, method=method_name, size=size, fmt=fmt, tags=tags or {}, where=target)
             summary.skipped += 1
             continue
         try:
             marker = extract_clip(method, item, out, method_name=method_name, size=size, fmt=fmt,
-                                  batch=batch, device=device)
+                                  batch=batch, device=device, tags=tags)
         except DataError as exc:
             summary.failed.append((str(item.path), str(exc)))
             warn(str(exc))

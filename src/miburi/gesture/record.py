@@ -158,8 +158,10 @@ def record_from_file(src: str | os.PathLike, *, root: str | os.PathLike, gesture
     return file_take(frames, root=root, gesture=gesture, user=user, fps=rate, rep=rep)
 
 
-def capture_camera(source: int | str, *, seconds: float, countdown: int = 3, fps: float | None = None,
-                   interactive: bool | None = None, say: Callable[[str], None] = print) -> tuple[list[np.ndarray], float]:
+def capture_camera(
+    source: int | str, *, seconds: float, countdown: int = 3, fps: float | None = None,
+    interactive: bool | None = None, say: Callable[[str], None] = print,
+) -> tuple[list[np.ndarray], float]:
     """Frames from a camera (any OpenCV source) for `seconds` after a countdown; with a TTY, Enter
     starts and stops the take. Returns (RGB frames, frame rate)."""
     cap = cv2.VideoCapture(source)

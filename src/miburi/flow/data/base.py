@@ -86,7 +86,10 @@ class FlowDataset(Dataset):
         return flow, valid
 
     def load(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Sample `index` as numpy: uint8 (H,W,3) x2, float32 (H,W,2), bool (H,W)."""
+        """Sample `index` as numpy: uint8 (H,W,3) x2, float32 (H,W,2), bool (H,W).
+
+        flow and valid are the arrays `masks(index)` reuses: copy them before editing in place.
+        """
         files = self.samples[index]
         img1, img2 = read_image(files.img1), read_image(files.img2)
         flow, valid = self._ground_truth(index)

@@ -8,6 +8,8 @@ count or on which pairs a resumed run had already written.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing as mp
 import os
 import struct
@@ -29,7 +31,8 @@ __all__ = ["generate_chairs", "pair_paths", "pair_done", "split_labels", "render
            "pair_rng", "RenderedPair", "CHAIRS_TEST_FRACTION", "SPLIT_FILE"]
 
 CHAIRS_TEST_FRACTION = 640 / 22872  # the real set's share of test pairs
-SPLIT_FILE = "FlyingChairs_train_val.txt"
+SPLIT_FILE = "FlyingChairs_train_val.txt"  # the name chairs.py reads
+MANIFEST = "miburi_chairs.json"  # the options a set was drawn with, checked on resume
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".webp", ".tif", ".tiff")
 
 
@@ -109,6 +112,31 @@ def _clean_stale_temps(data_dir: Path) -> None:
             p.unlink(missing_ok=True)
 
 
+def _digest(images: Sequence[str]) -> str:
+    """Which photos, by file name: the folder may be named differently on a resumed run."""
+    return hashlib.sha1("\n".join(Path(p).name for p in images).encode()).hexdigest()
+
+
+def _check_manifest(out: Path, job: _Job) -> None:
+    """Refuse to resume with other options: the set would silently mix two distributions."""
+    want = {"generator": "miburi chairs", "seed": job.seed, "width": job.width,
+            "height": job.height, "photometric": job.photometric,
+            "images": _digest(job.images) if job.images else None}
+    path = out / MANIFEST
+    if path.exists():
+        try:
+            have = json.loads(path.read_text())
+        except (OSError, ValueError):
+            have = None
+        if have != want:
+            diff = ", ".join(f"{k} {have.get(k)!r} (now {v!r})" for k, v in want.items()
+                             if have.get(k) != v) if isinstance(have, dict) else "unreadable"
+            raise MiburiError(f"{path}: {out} was generated with other options: {diff}; "
+                              f"rerun with the same options or use a new --out")
+    else:
+        atomic_write_text(path, json.dumps(want, indent=1) + "\n")
+
+
 def generate_chairs(out: str | os.PathLike, *, pairs: int, width: int = 512, height: int = 384,
                     seed: int = 0, workers: int | None = None, images: Sequence[str] = (),
                     test_fraction: float = CHAIRS_TEST_FRACTION, photometric: bool = False,
@@ -123,21 +151,22 @@ def generate_chairs(out: str | os.PathLike, *, pairs: int, width: int = 512, hei
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise MiburiError(f"{out}: --out exists and is not a folder")
+    job = _Job(out, int(seed), int(width), int(height), bool(photometric), tuple(map(str, images)))
     (out / "data").mkdir(parents=True, exist_ok=True)
+    _check_manifest(out, job)
     _clean_stale_temps(out / "data")
     todo = [i for i in range(pairs) if not pair_done(out, i, width=width, height=height)]
-    job = _Job(out, int(seed), int(width), int(height), bool(photometric), tuple(images))
-    workers = max(1, min(workers or len(os.sched_getaffinity(0)), len(todo) or 1))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    workers = max(1, min(workers or cores, len(todo) or 1))
     start = time.perf_counter()
     bar = partial(tqdm, total=len(todo), unit="pair", disable=not progress or not todo,
                   desc=f"chairs {width}x{height}", dynamic_ncols=True)
     if workers == 1:
-        _init_worker()
         for _ in bar(map(partial(_write_pair, job), todo)):
             pass
-    else:  # fork: workers inherit the imports; the pool exists before tqdm starts its thread
-        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        with mp.get_context(method).Pool(workers, initializer=_init_worker) as pool:
+    else:  # spawn, not fork: a parent that already ran threaded OpenCV/torch code can
+        # deadlock a forked child; spawned workers import only numpy/cv2 (no torch)
+        with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
             for _ in bar(pool.imap_unordered(partial(_write_pair, job), todo, chunksize=2)):
                 pass
     seconds = time.perf_counter() - start

@@ -16,17 +16,23 @@ Rng = np.random.Generator
 
 def value_noise(rng: Rng, h: int, w: int, *, octaves: int = 5, base: int = 64,
                 persistence: float = 0.55) -> np.ndarray:
-    """Multi-octave value noise in [0, 1]: smooth blobs at `base` px down to fine grain."""
-    out = np.zeros((h, w), np.float32)
-    amp, total, cell = 1.0, 0.0, float(base)
-    for _ in range(octaves):
-        gh, gw = max(2, int(h / cell) + 2), max(2, int(w / cell) + 2)
-        grid = rng.random((gh, gw), dtype=np.float32)
-        out += amp * cv2.resize(grid, (w, h), interpolation=cv2.INTER_CUBIC)
+    """Multi-octave value noise in [0, 1]: smooth blobs at `base` px down to fine grain.
+
+    Built coarse to fine (upsample the sum 2x, add the next octave's lattice), so the cost is
+    about one full-size resize however many octaves there are.
+    """
+    cell = float(base)
+    acc = rng.random((max(2, int(h / cell) + 2), max(2, int(w / cell) + 2)), dtype=np.float32)
+    amp, total = persistence, 1.0
+    for _ in range(octaves - 1):
+        if cell / 2 < 1.5:
+            break
+        cell /= 2
+        acc = cv2.resize(acc, (2 * acc.shape[1], 2 * acc.shape[0]), interpolation=cv2.INTER_CUBIC)
+        acc += amp * rng.random(acc.shape, dtype=np.float32)
         total += amp
         amp *= persistence
-        cell = max(1.5, cell / 2)
-    out /= total
+    out = cv2.resize(acc, (w, h), interpolation=cv2.INTER_CUBIC) / total
     lo, hi = float(out.min()), float(out.max())
     return (out - lo) / max(hi - lo, 1e-6)
 
@@ -61,7 +67,7 @@ def _stripes(rng: Rng, h: int, w: int) -> np.ndarray:
 def _checkers(rng: Rng, h: int, w: int) -> np.ndarray:
     u, v = _coords(rng, h, w)
     p = 2 * np.pi / rng.uniform(16, 64)
-    return np.clip(0.5 + 1.5 * np.sin(u * p) * np.sin(v * p), 0, 1)
+    return np.clip(0.5 + 0.8 * np.sin(u * p) * np.sin(v * p), 0, 1)
 
 
 def _blobs(rng: Rng, h: int, w: int) -> np.ndarray:

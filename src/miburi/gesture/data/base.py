@@ -43,7 +43,8 @@ class GestureDataset:
         if limit is None:
             return self
         items = self.items[: max(0, int(limit))]
-        return GestureDataset(self.name, self.classes, items, {i.clip_id: self.meta[i.clip_id] for i in items if i.clip_id in self.meta})
+        meta = {i.clip_id: self.meta[i.clip_id] for i in items if i.clip_id in self.meta}
+        return GestureDataset(self.name, self.classes, items, meta)
 
 
 class DirCache:

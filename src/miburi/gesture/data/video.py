@@ -60,9 +60,8 @@ def _av_open(path: Path):
     try:
         if not container.streams.video:
             raise DataError(f"{path}: no video stream")
-        stream = container.streams.video[0]
-        stream.thread_type = "AUTO"
-        return container, stream
+        # no frame threading: it delays frames and drops them silently at a corrupt packet
+        return container, container.streams.video[0]
     except BaseException:
         container.close()
         raise
@@ -147,23 +146,47 @@ def iter_frames(
         yield from _iter_cv(path, exc, size, limit, with_times)
         return
     info = _av_info(path, stream, container)
-    n, error = 0, ""
+    n, errors = 0, []
     try:
         if limit == 0:
             return
-        try:
-            for frame in container.decode(stream):
-                arr = resize_frame(frame.to_ndarray(format="rgb24"), size)
-                t = float(frame.time) if frame.time is not None else (n / info.fps if info.fps else 0.0)
-                n += 1
-                yield (t, arr) if with_times else arr
-                if limit is not None and n >= limit:
-                    return
-        except Exception as exc:  # noqa: BLE001 - PyAV raises many types on corrupt data
-            error = str(exc) or type(exc).__name__
+        for frame in _decode_av(container, stream, errors):
+            arr = resize_frame(frame.to_ndarray(format="rgb24"), size)
+            t = float(frame.time) if frame.time is not None else (n / info.fps if info.fps else 0.0)
+            n += 1
+            yield (t, arr) if with_times else arr
+            if limit is not None and n >= limit:
+                return
     finally:
         container.close()
-    _finish(path, info, n, error)
+    _finish(path, info, n, errors[0] if errors else "")
+
+
+def _decode_av(container, stream, errors: list[str]):
+    """Decode packet by packet: a corrupt packet is noted and skipped, and the decoder is
+    flushed even when demuxing dies at a cut-off end, so every decodable frame comes out."""
+    demux = container.demux(stream)
+    flushed = False
+    while True:
+        try:
+            packet = next(demux)
+        except StopIteration:
+            break
+        except Exception as exc:  # noqa: BLE001 - PyAV raises many types on corrupt data
+            errors.append(f"demux: {exc}")
+            break
+        flushed = flushed or packet.size == 0
+        try:
+            frames = packet.decode()
+        except Exception as exc:  # noqa: BLE001
+            errors.append(f"decode: {exc}")
+            continue
+        yield from frames
+    if not flushed:
+        try:
+            yield from stream.decode(None)
+        except Exception as exc:  # noqa: BLE001
+            errors.append(f"flush: {exc}")
 
 
 def _iter_cv(path: Path, av_error, size, limit, with_times):
@@ -187,7 +210,8 @@ def _iter_cv(path: Path, av_error, size, limit, with_times):
 def _finish(path: Path, info: VideoInfo, decoded: int, error: str) -> None:
     if decoded == 0 and (error or info.frames > 0):
         raise DataError(f"{path}: no decodable frames" + (f" ({error})" if error else ""))
-    if error or _short(info, decoded):
+    # a decode error that cost no frame (a glitch FFmpeg concealed) is not worth refusing a video
+    if _short(info, decoded) or (error and (info.frames <= 0 or decoded < info.frames)):
         raise TruncatedVideo(path, decoded, max(info.frames, decoded), error)
 
 
