@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test install bench results-flow clean
+.PHONY: demo test install bench results-flow clean ros browser
 
 install: $(STAMP)
 
@@ -19,7 +19,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/miburi demo --out out/demo
 
-test: $(STAMP)
+# System parts the tests use for real: ROS 1 (rospy, rosmaster) from Debian, exposed to the
+# venv module by module, and headless Chromium. Each prints why and carries on if it cannot.
+ros: $(STAMP)
+	sh tools/ros_venv.sh $(VENV)
+
+browser:
+	sh tools/browser.sh
+
+test: $(STAMP) ros browser
 	$(BIN)/pytest
 
 clean:

@@ -59,7 +59,7 @@ class BodyDims:
         H, p = person.height * frame_h, person.prop
         g = p["girth"]
         return cls(
-            H=H, torso=0.29 * H * p["torso"], neck=0.045 * H, head_rx=0.047 * H * p["head"],
+            H=H, torso=0.29 * H * p["torso"], neck=0.034 * H, head_rx=0.047 * H * p["head"],
             head_ry=0.063 * H * p["head"], shoulder_span=0.20 * H * p["shoulders"],
             shoulder_drop=0.028 * H, hip_span=0.095 * H * p["hips"], hip_drop=0.035 * H,
             thigh=0.245 * H * p["legs"], shin=0.235 * H * p["legs"], foot_h=0.022 * H,

@@ -72,7 +72,7 @@ def build_person(person: Person, dims: BodyDims, hand_shapes: dict[str, str], *,
     b.darken(b.shape("line", (-w, -0.028 * H), (w, -0.028 * H), max(1.0, 0.012 * H)), 0.5)
     sp["hips"] = b.finish(ambient=0.5)
     # neck, head, face, hair
-    nr = 0.42 * dims.head_rx
+    nr = 0.5 * dims.head_rx
     b = Builder((-nr, -dims.neck - nr, nr, nr))
     b.add(b.shape("capsule", (0, 0.3 * nr), (0, -dims.neck), nr, nr), tex.skin(b))
     sp["neck"] = b.finish(ambient=0.4)

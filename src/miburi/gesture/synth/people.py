@@ -33,10 +33,11 @@ def room_rng(seed: int, user: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(user), _ROOM_TAG]))
 
 
-def clip_rng(seed: int, gesture: str, user: int, rep: int) -> np.random.Generator:
-    """One stream per clip, from integers only (no Python hash()), so runs are reproducible."""
-    return np.random.default_rng(
-        np.random.SeedSequence([int(seed), CLASSES.index(gesture), int(user), int(rep), _CLIP_TAG]))
+def clip_streams(seed: int, gesture: str, user: int, rep: int, n: int) -> list[np.random.Generator]:
+    """Independent streams for one clip, from integers only (no Python hash()), so runs are
+    reproducible; separate streams keep e.g. the motion unchanged when --clean drops the noise."""
+    ss = np.random.SeedSequence([int(seed), CLASSES.index(gesture), int(user), int(rep), _CLIP_TAG])
+    return [np.random.default_rng(s) for s in ss.spawn(n)]
 
 
 @dataclass(frozen=True)

@@ -80,10 +80,6 @@ class Builder:
             self.alpha = np.maximum(self.alpha, mask)
         return mask
 
-    def shade(self, *, ambient: float = 0.5, mask: np.ndarray | None = None) -> None:
-        s = dome_shading(self.alpha if mask is None else mask, ambient=ambient)
-        self.color *= s[..., None]
-
     def darken(self, mask: np.ndarray, amount: float) -> None:
         """Crease lines and shadows on the existing colour."""
         a = (mask.astype(np.float32) / 255.0)[..., None] * amount
