@@ -3,38 +3,11 @@ downloadable here). Rerunning the same command resumes; the output reads as ``ch
 
 from __future__ import annotations
 
-import argparse
 import json
 
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH such as 512x384, got {text!r}") from None
-    if w < 16 or h < 16:
-        raise argparse.ArgumentTypeError(f"must be at least 16x16, got {text}")
-    return w, h
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
-
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
-    return value
+from miburi.cli.args import fraction as _fraction
+from miburi.cli.args import positive_int as _positive
+from miburi.cli.args import size_wh
 
 
 def register(sub) -> None:
@@ -44,7 +17,7 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("--out", required=True, help="output folder (FlyingChairs layout)")
     p.add_argument("--pairs", type=_positive, required=True, help="number of image pairs")
-    p.add_argument("--size", type=_size, default=(512, 384), help="WxH (default 512x384, as Chairs)")
+    p.add_argument("--size", type=size_wh(min_side=16), default=(512, 384), help="WxH (default 512x384, as Chairs)")
     p.add_argument("--seed", type=int, default=0, help="pair i depends only on (seed, i)")
     p.add_argument("--workers", type=_positive, help="processes (default: all usable cores)")
     p.add_argument("--images", help="folder of photos to crop textures from (default: procedural)")

@@ -3,42 +3,12 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
 
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WxH such as 640x480, got {text!r}") from None
-    if w < 32 or h < 32 or w % 2 or h % 2:
-        raise argparse.ArgumentTypeError(f"need even sizes of at least 32x32 (H.264 yuv420p), got {text}")
-    return w, h
-
-
-def _int_at_least(lo: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {text}")
-        return v
-    return parse
-
-
-def _fps(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 1 <= v <= 240:
-        raise argparse.ArgumentTypeError(f"must be in [1, 240], got {text}")
-    return v
+from miburi.cli.args import int_at_least as _int_at_least
+from miburi.cli.args import number_in, size_wh
 
 
 def register(sub) -> None:
@@ -47,8 +17,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output root (MIBURI layout, reads as miburi:DIR)")
     p.add_argument("--users", type=_int_at_least(1), default=15, help="number of users (default 15)")
     p.add_argument("--reps", type=_int_at_least(1), default=4, help="repetitions per user (default 4; 4 = test)")
-    p.add_argument("--size", type=_size, default=(640, 480), help="WxH (default 640x480)")
-    p.add_argument("--fps", type=_fps, default=30.0, help="frame rate (default 30)")
+    p.add_argument("--size", type=size_wh(min_side=32, even=True), default=(640, 480), help="WxH (default 640x480)")
+    p.add_argument("--fps", type=number_in(1, 240), default=30.0, help="frame rate (default 30)")
     p.add_argument("--seed", type=int, default=0, help="a new seed gives new, unseen users")
     p.add_argument("--negatives", type=_int_at_least(0), default=0, help="number of `none` clips (default 0)")
     p.add_argument("--workers", type=_int_at_least(1), default=None, help="processes (default: usable cores)")

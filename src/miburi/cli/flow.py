@@ -2,23 +2,15 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from pathlib import Path
 
+from miburi.cli.args import positive_float  # noqa: F401  (re-exported for other commands)
 from miburi.errors import MiburiError
 
 
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
 
 
 def register(sub) -> None:
@@ -46,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--limit", type=int, help="evaluate only the first N pairs")
     p.add_argument("--json", help="write results as JSON")
     p.add_argument("--quiet", action="store_true", help="no per-sample table")
+    p.add_argument("--report", metavar="PREFIX", help="also write a Table III-style PREFIX.md and PREFIX.csv")
     p.set_defaults(func=cmd_eval)
 
 
@@ -141,4 +134,9 @@ def cmd_eval(args) -> int:
     if args.json:
         payload = {"model": name, "dataset": args.dataset, **summary, "samples": [r.as_dict() for r in results]}
         atomic_write_text(args.json, json.dumps(payload, indent=2) + "\n")
+    if args.report:
+        from miburi.flow.report import eval_report, write_report
+
+        paths = write_report(eval_report(method, args.model, args.dataset, summary, limit=args.limit), args.report)
+        print(f"wrote {paths['md']} and {paths['csv']}")
     return 0

@@ -2,21 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
+from miburi.cli.args import non_negative as _non_negative
 from miburi.cli.flow import positive_float
 from miburi.errors import MiburiError
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return v
 
 
 def register(sub) -> None:

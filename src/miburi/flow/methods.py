@@ -49,7 +49,7 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     return model.eval()
 
 
-def image_tensor(image) -> "torch.Tensor":
+def image_tensor(image):
     """uint8 (H,W,3) RGB -> float (1,3,H,W) in [0,1], the input every method takes."""
     import numpy as np
     import torch
