@@ -140,7 +140,9 @@ def generate(opts: GenOptions, *, progress: bool = True) -> dict:
         results = map(_job, ((str(root), s) for s in todo))
         pool = None
     else:
-        pool = mp.get_context("fork").Pool(workers, initializer=_init_worker)
+        # spawn, not fork: a forked child can deadlock on thread pools (OpenCV, OpenMP) that
+        # the parent already started, e.g. inside a test run or a notebook
+        pool = mp.get_context("spawn").Pool(workers, initializer=_init_worker)
         results = pool.imap_unordered(_job, [(str(root), s) for s in todo], chunksize=1)
     try:
         for ann, n in results:
