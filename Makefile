@@ -13,7 +13,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --disable-pip-version-check torch==2.13.0
-	$(BIN)/pip install -q --disable-pip-version-check -e ".[train,test]"
+	$(BIN)/pip install -q --disable-pip-version-check -e ".[train,test,onnx]"
 	rm -f $(VENV)/.installed-*; touch $@
 
 demo: $(STAMP)

@@ -74,6 +74,8 @@ def _corner_offsets(a1: torch.Tensor, rel: torch.Tensor, h: int, w: int) -> torc
 def _centre_range(offs: torch.Tensor, size: int, axis: int, base: float, spread: float):
     lo = max(float(-offs[:, axis].min()), base - spread)
     hi = min(size - 1 - float(offs[:, axis].max()), base + spread)
+    if hi < lo <= hi + 1e-6:  # a window that fits exactly, up to rounding
+        lo = hi = (lo + hi) / 2
     return lo, hi
 
 

@@ -39,17 +39,32 @@ def _region_masks(dataset, i: int, valid: torch.Tensor) -> dict[str, torch.Tenso
     return out
 
 
+def _device(method: nn.Module) -> torch.device:
+    """Where a method's weights live (classical methods have none: the CPU)."""
+    return next((p.device for p in method.parameters()), torch.device("cpu"))
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
 @torch.inference_mode()
 def evaluate(method: nn.Module, dataset, *, limit: int | None = None, progress: bool = True) -> list[SampleResult]:
     n = len(dataset) if limit is None else min(limit, len(dataset))
     results = []
+    device = _device(method)
     names = getattr(dataset, "names", None)
     for i in tqdm(range(n), desc="eval", unit="pair", disable=not progress, leave=False):
         img1, img2, gt, valid = dataset[i]
         valid = valid.bool()
+        a, b = img1[None].to(device), img2[None].to(device)
+        _sync(device)
         t0 = time.perf_counter()
-        pred = method(img1[None], img2[None])["flow"][0].float()
+        pred = method(a, b)["flow"][0].float()
+        _sync(device)
         seconds = time.perf_counter() - t0
+        pred = pred.cpu()
         err = epe_map(pred[None], gt[None])[0]
         regions = {k: masked_mean(err, m) for k, m in _region_masks(dataset, i, valid).items()}
         name = names[i] if names is not None else str(i)
@@ -72,13 +87,16 @@ def summarize(results: list[SampleResult]) -> dict[str, float]:
 @torch.inference_mode()
 def measure_runtime(method: nn.Module, *, height: int, width: int, repeats: int = 10, warmup: int = 2) -> dict:
     """Median / p95 seconds of repeated forwards on one random pair after warm-up."""
-    x1, x2 = torch.rand(1, 3, height, width), torch.rand(1, 3, height, width)
+    device = _device(method)
+    x1, x2 = torch.rand(1, 3, height, width, device=device), torch.rand(1, 3, height, width, device=device)
     for _ in range(warmup):
         method(x1, x2)
     times = []
     for _ in range(repeats):
+        _sync(device)
         t0 = time.perf_counter()
         method(x1, x2)
+        _sync(device)
         times.append(time.perf_counter() - t0)
     times.sort()
     return {

@@ -1,0 +1,309 @@
+"""Table III at CPU scale: train five networks on a generated Chairs-style set, compare with
+classical flow, and write docs/results.md's flow section + docs/img/flow_speed_accuracy.png.
+
+Every stage resumes: the data generator skips finished pairs, each training run continues its
+last checkpoint (finished runs are skipped), and each method's evaluation is cached. Usage:
+    nice -n 10 .venv/bin/python bench/results_flow.py [--steps 1200] [--pairs 1000] [--size 256x192]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
+CLASSICAL = ["tvl1", "dis-medium", "dis-fast", "farneback", "zero"]  # zero flow: the no-learning floor
+BEGIN, END = "<!-- flow-results:begin -->", "<!-- flow-results:end -->"
+# Table III of the paper (Chairs EPE), for the claims check
+PAPER_CHAIRS = {"flownets": 2.71, "flownext32": 2.58, "attflownext32": 1.94, "midflownext32": 1.74, "attmidflownext32": 1.51}
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", default="data/chairs_study", help="generated set (FlyingChairs layout)")
+    p.add_argument("--runs", default="runs/results_flow", help="training runs and cached evaluations")
+    p.add_argument("--docs", default="docs", help="where results.md and img/ live")
+    p.add_argument("--pairs", type=int, default=1000)
+    p.add_argument("--size", default="256x192", help="WxH of the generated frames (Chairs is 512x384)")
+    p.add_argument("--test-fraction", type=float, default=0.1)
+    p.add_argument("--crop", default="128x192", help="training crop HxW")
+    p.add_argument("--width", type=float, default=0.25)
+    p.add_argument("--steps", type=int, default=1200)
+    p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--classical", default=",".join(CLASSICAL))
+    p.add_argument("--measure-steps", type=int, default=12, help="steps of the throughput probe per model (0: skip)")
+    p.add_argument("--repeats", type=int, default=10, help="timed forwards for the runtime column")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, help="torch threads for training and timing (default: all cores)")
+    p.add_argument("--only-probe", action="store_true", help="generate data, print the throughput probe and stop")
+    return p.parse_args(argv)
+
+
+THREADS: list[str] = []  # ["--threads", N] when the study pins a thread count
+
+
+def miburi(*args: str, log: Path | None = None) -> None:
+    cmd = [sys.executable, "-m", "miburi", *args, *(THREADS if args[:2] == ("flow", "train") else [])]
+    print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
+    with open(log, "a") if log else open(os.devnull, "w") as fh:
+        proc = subprocess.run(cmd, cwd=REPO, stdout=fh if log else None, stderr=subprocess.STDOUT if log else None)
+    if proc.returncode:
+        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
+        raise RuntimeError(f"{cmd[3:5]} failed ({proc.returncode}): {' '.join(tail)}")
+
+
+def probe(model: str, a, runs: Path) -> float | None:
+    """Training pairs/s of `model` from a short real run (warm-up steps excluded)."""
+    out = runs / "probe" / model
+    log = out / "log.jsonl"
+    if not log.exists() or len(log.read_text().splitlines()) < a.measure_steps:
+        if out.exists():
+            for f in out.iterdir():
+                f.unlink()
+        miburi("flow", "train", "--model", model, "--width", str(a.width), "--dataset", f"chairs:{a.data}:train",
+               "--steps", str(a.measure_steps), "--batch", str(a.batch), "--crop", a.crop, "--log-every", "1",
+               "--ckpt-every", str(a.measure_steps), "--seed", str(a.seed), "--out", str(out), "--quiet",
+               log=runs / "probe.log")
+    rows = [json.loads(x) for x in log.read_text().splitlines() if '"loss"' in x]
+    warm = min(3, len(rows) - 2)
+    if len(rows) < 2:
+        return None
+    dt_s = rows[-1]["seconds"] - rows[warm]["seconds"]
+    return a.batch * (len(rows) - 1 - warm) / dt_s if dt_s > 0 else None
+
+
+def evaluate_cached(spec: str, a, runs: Path, runtime_hw) -> dict:
+    from miburi.flow.report import build_report
+
+    key = spec.split("@")[0]
+    cache = runs / "eval" / f"{key}.json"
+    weights = spec.split("@")[1] if "@" in spec else None
+    stamp = os.path.getmtime(weights) if weights else 0
+    if cache.exists():
+        row = json.loads(cache.read_text())
+        if row.get("_stamp") == stamp:
+            return row
+    rep = build_report([spec], [f"Chairs-synth test=chairs:{a.data}:test"], runtime_hw=runtime_hw,
+                       repeats=a.repeats, warmup=2, progress=False)
+    row = rep["rows"][0]
+    row.update(_stamp=stamp, _machine=rep["machine"], _load=os.getloadavg()[0], _threads=rep["runtime"]["threads"])
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps(row, indent=1))
+    return row
+
+
+def claims(rows: dict[str, dict], col: str) -> list[str]:
+    """The paper's Chairs claims, each checked against this run's numbers (not asserted)."""
+    def epe(k):
+        return rows.get(k, {}).get(col)
+
+    out = []
+    checks = [
+        ("stronger extractor: FlowNeXt32 beats FlowNetS on Chairs", "flownext32", "flownets"),
+        ("attention: AttFlowNeXt32 beats FlowNeXt32", "attflownext32", "flownext32"),
+        ("midway: MidFlowNeXt32 beats FlowNeXt32", "midflownext32", "flownext32"),
+        ("attention + midway: AttMidFlowNeXt32 beats FlowNeXt32", "attmidflownext32", "flownext32"),
+        ("attention + midway: AttMidFlowNeXt32 beats MidFlowNeXt32", "attmidflownext32", "midflownext32"),
+    ]
+    for text, a_, b_ in checks:
+        if epe(a_) is None or epe(b_) is None:
+            out.append(f"- {text}: not measured")
+            continue
+        paper = PAPER_CHAIRS[a_] < PAPER_CHAIRS[b_]
+        here = epe(a_) < epe(b_)
+        verdict = "holds" if here == paper else "does not hold"
+        out.append(f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here "
+                   f"{epe(a_):.2f} vs {epe(b_):.2f} -> **{verdict}** at this scale")
+    nets = [k for k in MODELS if epe(k) is not None]
+    if epe("zero") is not None and nets:
+        gains = ", ".join(f"{rows[k]['method'].split(' (')[0]} {100 * (1 - epe(k) / epe('zero')):+.0f} %" for k in nets)
+        out.append(f"- learnt beyond predicting no motion (EPE change vs zero flow {epe('zero'):.2f}; negative = worse): {gains}")
+    classical = [k for k in rows if k not in MODELS and k != "zero" and rows[k].get(col) is not None]
+    if nets and classical:
+        best_net = min(nets, key=epe)
+        best_cl = min(classical, key=epe)
+        fastest_net = min(nets, key=lambda k: rows[k]["seconds"])
+        out.append(f"- deep vs classical accuracy: best network {rows[best_net]['method']} {epe(best_net):.2f}, "
+                   f"best classical {rows[best_cl]['method']} {epe(best_cl):.2f}")
+        tv = rows.get("tvl1")
+        if tv:
+            out.append(f"- deep flow is faster than TV-L1 (the paper's premise): {rows[fastest_net]['method']} "
+                       f"{rows[fastest_net]['seconds'] * 1000:.0f} ms vs TV-L1 {tv['seconds'] * 1000:.0f} ms -> "
+                       f"**{'holds' if rows[fastest_net]['seconds'] < tv['seconds'] else 'does not hold'}**")
+    return out
+
+
+def plot(rows: dict[str, dict], col: str, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for key, r in rows.items():
+        if r.get(col) is None:
+            continue
+        deep = key in MODELS
+        ax.scatter(r["seconds"] * 1000, r[col], marker="o" if deep else "s", color="tab:blue" if deep else "tab:orange")
+        ax.annotate(r["method"].replace(" (width", "\n(width"), (r["seconds"] * 1000, r[col]), fontsize=7,
+                    xytext=(4, 3), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_xlabel("seconds per pair (ms, log scale)")
+    ax.set_ylabel(f"EPE on {col} (px)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def add_time(runs: Path, stage: str, seconds: float) -> dict:
+    """Wall seconds per stage summed over every invocation (reruns skip finished work)."""
+    path = runs / "study_times.json"
+    times = json.loads(path.read_text()) if path.exists() else {}
+    times[stage] = times.get(stage, 0.0) + seconds
+    path.write_text(json.dumps(times, indent=1))
+    return times
+
+
+def write_section(results: Path, text: str) -> None:
+    from miburi.utils.atomic import atomic_write_text
+
+    block = f"{BEGIN}\n{text.rstrip()}\n{END}\n"
+    old = results.read_text() if results.exists() else "# Results\n\n"
+    if BEGIN in old and END in old:
+        new = old[: old.index(BEGIN)] + block + old[old.index(END) + len(END) + 1:]
+    else:
+        new = old.rstrip() + "\n\n" + block
+    atomic_write_text(results, new)
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    t0 = time.time()
+    os.chdir(REPO)
+    runs, docs = Path(a.runs), Path(a.docs)
+    if a.threads:
+        import torch
+
+        torch.set_num_threads(a.threads)
+        THREADS[:] = ["--threads", str(a.threads)]
+    runs.mkdir(parents=True, exist_ok=True)
+    models = [m for m in a.models.split(",") if m]
+    w, h = (int(v) for v in a.size.split("x"))
+    command = "nice -n 10 .venv/bin/python bench/results_flow.py " + " ".join(shlex.quote(x) for x in (argv or sys.argv[1:]))
+
+    # 1. data (skips finished pairs)
+    t = time.time()
+    miburi("data", "chairs", "--out", a.data, "--pairs", str(a.pairs), "--size", a.size, "--seed", str(a.seed + 1),
+           "--test-fraction", str(a.test_fraction), "--quiet")
+    add_time(runs, "data", time.time() - t)
+
+    # 2. throughput probe (pairs/s of each model's real training step, data and augmentation included)
+    t = time.time()
+    rates = {m: probe(m, a, runs) for m in models} if a.measure_steps else {}
+    add_time(runs, "probe", time.time() - t)
+    if rates:
+        per_step = sum(a.batch / r for r in rates.values() if r)
+        print(f"probe: {', '.join(f'{m} {r:.1f}' for m, r in rates.items() if r)} pairs/s; "
+              f"projected training {per_step * a.steps / 60:.0f} min for {a.steps} steps", flush=True)
+    if a.only_probe:
+        return 0
+
+    # 3. training (each resumes; finished runs are skipped)
+    failures = {}
+    for m in models:
+        out = runs / m
+        t = time.time()
+        try:
+            miburi("flow", "train", "--model", m, "--width", str(a.width), "--dataset", f"chairs:{a.data}:train",
+                   "--val", f"chairs:{a.data}:test", "--val-limit", "20", "--steps", str(a.steps), "--batch", str(a.batch),
+                   "--crop", a.crop, "--schedule", "scaled", "--seed", str(a.seed), "--val-every", str(max(1, a.steps // 3)),
+                   "--log-every", "25", "--ckpt-every", "100", "--out", str(out), "--quiet",
+                   *(["--resume"] if (out / "last.ckpt").exists() else []), log=runs / f"{m}.log")
+        except RuntimeError as exc:
+            failures[m] = str(exc)
+        add_time(runs, f"train {m}", time.time() - t)
+
+    # 4. evaluation: Table III columns on the generated test split
+    col = "Chairs-synth test"
+    rows = {}
+    t = time.time()
+    for m in models:
+        if (runs / m / "model.safetensors").exists():
+            rows[m] = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, runs, (h, w))
+    for c in [c for c in a.classical.split(",") if c]:
+        rows[c] = evaluate_cached(c, a, runs, (h, w))
+    times = add_time(runs, "evaluation", time.time() - t)
+    total = sum(times.values())
+
+    # 5. docs
+    from miburi.flow.weights import read_card
+
+    cards = {m: read_card(runs / m / "model.safetensors") for m in rows if m in models}
+    some = next(iter(cards.values()), {})
+    wall = time.time() - t0
+    lines = [
+        "## Optical flow: Table III at CPU scale", "",
+        f"Command: `{command.strip()}` (resumable; `make results-flow`). Date {dt.date.today().isoformat()}, "
+        f"machine: {next(iter(rows.values()), {}).get('_machine', '?')}. Wall time of the whole study "
+        f"{total / 60:.1f} min: " + ", ".join(f"{k} {v / 60:.1f}" for k, v in times.items()) + " min "
+        f"(summed over invocations; reruns skip finished stages; this invocation {(time.time() - t0) / 60:.1f} min). "
+        "The machine was shared with other jobs, so times are upper bounds.", "",
+        f"Data: {a.pairs} generated FlyingChairs-style pairs at {w}x{h} (Chairs is 512x384; motion scales with the "
+        f"frame), split {1 - a.test_fraction:.0%} train / {a.test_fraction:.0%} test by the split file. Sintel is not "
+        "available here, so Table III's Sintel columns are absent.", "",
+        f"Training (identical for every network): width {a.width:g}, {a.steps} steps of batch {a.batch} "
+        f"({a.steps * a.batch} pairs seen), crop {a.crop}, Adam lr 1e-4 with S_short's halvings scaled to the run "
+        f"(at {', '.join(str(round(f * a.steps)) for f in (1 / 2, 2 / 3, 5 / 6))}), FlowNet augmentation, multi-scale "
+        f"EPE loss, precision {some.get('precision', '?')}, seed {a.seed}.", "",
+        f"| Method | {col} EPE | boundary EPE | params | s per pair @ {w}x{h} | train pairs/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, r in rows.items():
+        rate = cards.get(k, {}).get("pairs_per_s")
+        lines.append(f"| {r['method']} | {r[col]:.2f} | {r.get(col + ' boundary', float('nan')):.2f} | "
+                     f"{r['params'] / 1e6:.2f}M | {r['seconds']:.3f} | {f'{rate:.1f}' if rate else '-'} |"
+                     .replace("| 0.00M |", "| - |"))
+    threads = next(iter(rows.values()), {}).get("_threads", "?")
+    lines += ["", f"EPE over valid pixels of all test pairs; boundary = within 2 px of a flow jump > 1 px. "
+              f"s = median of {a.repeats} forwards of one {w}x{h} pair after 2 warm-up, CPU, {threads} torch threads "
+              f"(classical methods: OpenCV on the same CPU); 1-min load average during measurement was "
+              + ", ".join(f"{r.get('_load', 0):.1f}" for r in rows.values()) + ".", ""]
+    if rates:
+        lines += ["Throughput probe before training (pairs/s, data loading and augmentation included): "
+                  + ", ".join(f"{m} {r:.1f}" for m, r in rates.items() if r) + ".", ""]
+    if failures:
+        lines += ["Failed runs: " + "; ".join(f"{m}: {e}" for m, e in failures.items()), ""]
+    lines += ["Paper claims (Chairs) checked at this scale:", "", *claims(rows, col), "",
+              f"Caveat: {a.steps} steps of batch {a.batch} are {a.steps * a.batch / (600_000 * 8):.2%} of the pairs S_short "
+              f"shows a network, at width {a.width:g} (params in the table), on a generated stand-in for Chairs: "
+              "the networks are far from converged, and the ranking of architectures may change with the full "
+              "schedule. The paper's numbers are not expected here; what can be checked is the direction of each claim.", "",
+              "![speed vs accuracy](img/flow_speed_accuracy.png)"]
+    plot(rows, col, docs / "img" / "flow_speed_accuracy.png",
+         f"{col}: EPE vs CPU time per pair ({w}x{h}, width {a.width:g}, {a.steps} steps)")
+    write_section(docs / "results.md", "\n".join(lines))
+    from miburi.flow.report import write_report
+
+    write_report({"rows": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows.values()], "datasets": [col], "limit": None,
+                  "runtime": {"height": h, "width": w, "repeats": a.repeats, "warmup": 2, "threads": threads, "device": "cpu"},
+                  "machine": next(iter(rows.values()), {}).get("_machine", "?"), "date": dt.date.today().isoformat()},
+                 docs / "results_flow")
+    print(f"wrote {docs / 'results.md'}, {docs / 'results_flow.md'}, {docs / 'results_flow.csv'} and "
+          f"{docs / 'img' / 'flow_speed_accuracy.png'} in {wall / 60:.1f} min", flush=True)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,148 @@
+"""`miburi flow train | export | report`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from miburi.cli.flow import parse_size, positive_float
+from miburi.errors import MiburiError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _devices(text: str):
+    return text if text == "auto" else _positive_int(text)
+
+
+# (flag, TrainConfig field, argparse kwargs); defaults are TrainConfig's, so a flag left out on
+# --resume means "as the checkpoint had it"
+_TRAIN_FLAGS = [
+    ("--model", "model", dict(help="network to train (see `miburi flow models`)")),
+    ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
+    ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
+    ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),
+    ("--val-limit", "val_limit", dict(type=_positive_int, help="validate on the first N pairs only")),
+    ("--steps", "steps", dict(type=_positive_int, help="optimizer steps (default: the schedule's; scaled: 2000)")),
+    ("--batch", "batch", dict(type=_positive_int, help="pairs per step (default 8)")),
+    ("--crop", "crop", dict(help="training crop HxW (default 320x448)")),
+    ("--lr", "lr", dict(type=positive_float, help="initial learning rate (default 1e-4)")),
+    ("--weight-decay", "weight_decay", dict(type=float, help="L2 on conv weights (default 4e-4, as FlowNet)")),
+    ("--schedule", "schedule", dict(choices=["short", "long", "scaled"],
+                                    help="S_short, S_long, or S_short's halvings scaled into --steps (default)")),
+    ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),
+    ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
+                                      help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),
+    ("--devices", "devices", dict(type=_devices, help="devices (default 1)")),
+    ("--workers", "workers", dict(type=int, help="loader processes (default 0 on <= 2 cores)")),
+    ("--seed", "seed", dict(type=int, help="seed of weights, data order and augmentation (default 0)")),
+    ("--val-every", "val_every", dict(type=_positive_int, help="validate every N steps (default 1000)")),
+    ("--log-every", "log_every", dict(type=_positive_int, help="log.jsonl line every N steps (default 50)")),
+    ("--ckpt-every", "ckpt_every", dict(type=_positive_int, help="checkpoint every N steps (default 200)")),
+]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train a flow network (FlowNet's recipe), resumable")
+    for flag, dest, kw in _TRAIN_FLAGS:
+        p.add_argument(flag, dest=dest, default=None, **kw)
+    p.add_argument("--out", required=True, help="run folder: last.ckpt, log.jsonl, model.safetensors + .json")
+    p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
+                   help="continue OUT/last.ckpt (or CKPT) with the same data order")
+    p.add_argument("--threads", type=_positive_int, help="torch CPU threads (default: all cores; 1 is steadier on a shared machine)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("export", help="training checkpoint -> safetensors + JSON model card")
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--out", required=True, help="F.safetensors (the card goes to F.json)")
+    p.add_argument("--val", help="recompute the card's EPE on this data set")
+    p.add_argument("--val-limit", type=_positive_int)
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("report", help="Table III: EPE per data set, params and runtime of several methods")
+    p.add_argument("--methods", required=True,
+                   help="comma list: NAME, NAME@WEIGHTS or WEIGHTS.safetensors, e.g. flownets@runs/a/model.safetensors,tvl1")
+    p.add_argument("--dataset", action="append", required=True,
+                   help="data set spec, repeatable; LABEL=SPEC names the column")
+    p.add_argument("--out", required=True, help="output prefix: writes PREFIX.md and PREFIX.csv")
+    p.add_argument("--limit", type=_positive_int, help="evaluate only the first N pairs of each set")
+    p.add_argument("--runtime-size", default="512x384", help="WxH of the runtime measurement (default 512x384)")
+    p.add_argument("--repeats", type=_positive_int, default=10, help="timed forwards (median reported)")
+    p.add_argument("--warmup", type=int, default=2, help="untimed forwards first")
+    p.add_argument("--threads", type=_positive_int, help="torch CPU threads for evaluation and timing (default: all cores)")
+    p.set_defaults(func=cmd_report)
+
+
+def cmd_train(args) -> int:
+    from miburi.flow.train import TrainConfig, parse_crop, train
+
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    explicit = {dest for _, dest, _ in _TRAIN_FLAGS if getattr(args, dest) is not None}
+    if not args.resume:
+        missing = [f"--{d}" for d in ("model", "dataset") if d not in explicit]
+        if missing:
+            raise MiburiError(f"flow train needs {' and '.join(missing)} (or --resume)")
+    values = {d: getattr(args, d) for d in explicit}
+    if "crop" in values:
+        values["crop"] = parse_crop(values["crop"])
+    values.setdefault("model", "")
+    values.setdefault("dataset", "")
+    if "workers" not in values:
+        from miburi.flow.train.config import default_workers
+
+        values["workers"] = default_workers()
+    cfg = TrainConfig(out=args.out, progress=not args.quiet, **values)
+    card = train(cfg, resume=args.resume or False, explicit=explicit)
+    if card:
+        epe = f", validation EPE {card['epe']:.3f}" if card.get("epe") is not None else ""
+        print(f"{args.out}/model.safetensors: {card['model']} width {card['width']:g}, {card['steps']} steps{epe}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from miburi.flow.train import export_checkpoint
+
+    epe = None
+    if args.val:
+        from miburi.flow.data import parse_dataset_spec
+        from miburi.flow.train.checkpoint import load_checkpoint
+        from miburi.flow.train.export import model_from_checkpoint
+        from miburi.flow.train.monitor import validate
+
+        model = model_from_checkpoint(load_checkpoint(args.checkpoint), args.checkpoint)
+        epe = validate(model, parse_dataset_spec(args.val), limit=args.val_limit, bf16=False)
+    card = export_checkpoint(args.checkpoint, args.out, epe=epe, epe_dataset=args.val)
+    epe_text = f", EPE {card['epe']:.3f} on {card['epe_dataset']}" if card.get("epe") is not None else ""
+    print(f"{args.out}: {card['model']} width {card['width']:g}, {card['steps']} steps{epe_text}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from miburi.flow.report import build_report, write_report
+
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    w, h = parse_size(args.runtime_size)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if not methods:
+        raise MiburiError("--methods is empty")
+    report = build_report(methods, args.dataset, runtime_hw=(h, w), repeats=args.repeats, warmup=args.warmup,
+                          limit=args.limit)
+    paths = write_report(report, args.out)
+    sys.stdout.write(paths["markdown_text"])
+    print(f"wrote {paths['md']} and {paths['csv']}")
+    return 0

@@ -1,0 +1,138 @@
+"""`miburi gesture train | eval`: TSN's optical-flow branch."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from miburi.cli.flow import parse_size, positive_float
+from miburi.cli.gesture import SPEC_HELP
+from miburi.errors import MiburiError
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _devices(text: str):
+    return text if text == "auto" else _positive_int(text)
+
+
+# (flag, config field, argparse kwargs); a flag left out on --resume means "as the checkpoint had it"
+_TRAIN_FLAGS = [
+    ("--dataset", "dataset", dict(help=f"training split: {SPEC_HELP}")),
+    ("--flow", "flow", dict(metavar="METHOD|cache:DIR",
+                            help="flow computed on the fly by METHOD (network or classical), or read from a "
+                                 "cache written by `miburi gesture extract-flow`")),
+    ("--flow-weights", "flow_weights", dict(metavar="F", help="flow network weights (safetensors + card)")),
+    ("--flow-size", "flow_size", dict(metavar="WxH", help="frame size for on-the-fly flow "
+                                                          "(default 340x256 for bninception, 170x128 for small)")),
+    ("--backbone", "backbone", dict(choices=["bninception", "small"], help="TSN backbone (default small)")),
+    ("--segments", "segments", dict(type=_positive_int, help="K segments per video in training (default 3)")),
+    ("--input-size", "input_size", dict(type=_positive_int, help="crop side (default 224 bninception, 112 small)")),
+    ("--end-to-end", "end_to_end", dict(action="store_const", const=True,
+                                        help="train the flow network with TSN (gradients flow into it)")),
+    ("--dropout", "dropout", dict(type=float, help="dropout before the classifier (default 0.7, TSN's)")),
+    ("--steps", "steps", dict(type=_positive_int, help="optimizer steps")),
+    ("--epochs", "epochs", dict(type=positive_float, help="passes over the training videos (default 80)")),
+    ("--batch", "batch", dict(type=_positive_int, help="videos per step (default 8)")),
+    ("--lr", "lr", dict(type=positive_float, help="initial lr (default 0.005 sgd, 0.001 adam), x0.1 at 60%%, 90%%")),
+    ("--flow-lr", "flow_lr", dict(type=positive_float, help="flow network lr end-to-end (Adam, default 1e-5)")),
+    ("--optimizer", "optimizer", dict(choices=["sgd", "adam"], help="sgd (TSN's, momentum 0.9) or adam")),
+    ("--weight-decay", "weight_decay", dict(type=float, help="default 5e-4 (TSN)")),
+    ("--rgb-weights", "rgb_weights", dict(metavar="F", help="RGB-trained backbone (e.g. ImageNet BN-Inception) "
+                                                            "for cross-modality initialisation")),
+    ("--partial-bn", "partial_bn", dict(choices=["auto", "on", "off"],
+                                        help="freeze all BN but the first (auto: on with --rgb-weights)")),
+    ("--flow-loss", "flow_loss", dict(type=float, help="end-to-end: weight of the EPE to exact ground truth "
+                                                        "where the data set has it (default 0.1; 0 = off)")),
+    ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
+                                      help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),
+    ("--devices", "devices", dict(type=_devices, help="devices (default 1)")),
+    ("--workers", "workers", dict(type=int, help="loader processes (default 0 on <= 2 cores)")),
+    ("--seed", "seed", dict(type=int, help="seed of weights, data order and augmentation (default 0)")),
+    ("--log-every", "log_every", dict(type=_positive_int, help="train/log.jsonl line every N steps (default 10)")),
+    ("--ckpt-every", "ckpt_every", dict(type=_positive_int, help="checkpoint every N steps (default 100)")),
+]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train TSN's flow branch (resumable); exports a model folder",
+                       description="Writes DIR/model.safetensors, DIR/card.json (and DIR/flow.safetensors for a "
+                                   "flow network); training state goes to DIR/train/.")
+    for flag, dest, kw in _TRAIN_FLAGS:
+        p.add_argument(flag, dest=dest, default=None, **kw)
+    p.add_argument("--out", required=True, metavar="DIR", help="model folder")
+    p.add_argument("--resume", action="store_true", help="continue DIR/train/last.ckpt with the same data order")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("eval", help="accuracy, confusion and recognition runtime of a model folder")
+    p.add_argument("--dataset", required=True, help=f"test split: {SPEC_HELP}")
+    p.add_argument("--checkpoint", required=True, metavar="DIR", help="model folder from `miburi gesture train`")
+    p.add_argument("--json", metavar="F", help="write the metrics here")
+    p.add_argument("--confusion", metavar="F.png", help="write the confusion matrix image here")
+    p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
+    p.add_argument("--snippets", type=_positive_int, default=25, help="snippets per video (default 25, TSN's)")
+    p.add_argument("--limit", type=_positive_int, help="only the first N videos")
+    p.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_eval)
+
+
+def cmd_train(args) -> int:
+    from miburi.gesture.train import TSNTrainConfig, train
+
+    explicit = {dest for _, dest, _ in _TRAIN_FLAGS if getattr(args, dest) is not None}
+    if not args.resume:
+        missing = [f"--{d}" for d in ("dataset", "flow") if d not in explicit]
+        if missing:
+            raise MiburiError(f"gesture train needs {' and '.join(missing)} (or --resume)")
+    values = {d: getattr(args, d) for d in explicit}
+    if "flow_size" in values:
+        values["flow_size"] = parse_size(values["flow_size"])
+    values.setdefault("dataset", "")
+    values.setdefault("flow", "")
+    if "workers" not in values:
+        from miburi.flow.train.config import default_workers
+
+        values["workers"] = default_workers()
+    cfg = TSNTrainConfig(out=args.out, progress=not args.quiet, **values)
+    card = train(cfg, resume=args.resume, explicit=explicit)
+    if card:
+        acc = card.get("train_accuracy")
+        acc_text = f", last train accuracy {100 * acc:.1f}%" if acc is not None else ""
+        print(f"{args.out}: TSN/{card['backbone']} on {card['flow']['method']} flow, {len(card['classes'])} classes, "
+              f"{card['steps']} steps{acc_text}")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.train.evaluate import evaluate, save_confusion_png
+    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.utils.atomic import atomic_write_text
+
+    rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
+                              precision=args.precision)
+    dataset = parse_gesture_spec(args.dataset).head(args.limit)
+    result = evaluate(rec, dataset, where=args.checkpoint, progress=not args.quiet)
+    result["checkpoint"] = str(args.checkpoint)
+    if args.json:
+        atomic_write_text(args.json, json.dumps(result, indent=1) + "\n")
+    if args.confusion:
+        save_confusion_png(args.confusion, result)
+    worst = sorted(((v, c) for c, v in result["per_class"].items() if v is not None))[:3]
+    print(f"accuracy {100 * result['accuracy']:.2f}% on {result['videos']} videos "
+          f"({len(result['failed'])} failed); {result['seconds_per_video']:.3f} s/video recognition "
+          f"(flow {result['seconds_breakdown']['flow']:.3f} s, TSN {result['seconds_breakdown']['tsn']:.3f} s)")
+    print("lowest classes: " + ", ".join(f"{c} {100 * v:.0f}%" for v, c in worst), file=sys.stderr)
+    return 0

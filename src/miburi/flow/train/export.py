@@ -1,0 +1,77 @@
+"""Checkpoint -> safetensors + JSON model card, the only thing inference ever needs."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+from pathlib import Path
+
+import torch
+
+from miburi import __version__
+from miburi.errors import MiburiError
+from miburi.flow.models import create_model
+from miburi.flow.profile import count_params
+from miburi.flow.weights import save_weights
+
+from .checkpoint import load_checkpoint
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_description() -> str:
+    """One line naming where numbers came from: CPU/GPU, cores, threads, torch build."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
+    return f"{cpu_name()} ({cores} cores, {torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
+
+
+def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_dataset: str | None) -> dict:
+    cfg = ckpt.get("config", {})
+    crop = cfg.get("crop") or [None, None]
+    return {
+        "model": ckpt["model"], "width": float(ckpt["width"]), "dataset": cfg.get("dataset"),
+        "steps": int(ckpt["step"]), "epe": epe, "epe_dataset": epe_dataset,
+        "crop": f"{crop[0]}x{crop[1]}", "batch": cfg.get("batch"), "lr": cfg.get("lr"),
+        "schedule": cfg.get("schedule"), "augment": cfg.get("augment"), "seed": cfg.get("seed"),
+        "precision": cfg.get("extra", {}).get("precision", cfg.get("precision")),
+        "params": count_params(model), "train_seconds": round(float(ckpt.get("train_seconds", 0.0)), 1),
+        "pairs_per_s": ckpt.get("pairs_per_s"), "skipped_samples": int(ckpt.get("skipped", 0)),
+        "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "machine": machine_description(), "miburi": __version__,
+    }
+
+
+def model_from_checkpoint(ckpt: dict, path: Path) -> torch.nn.Module:
+    model = create_model(ckpt["model"], width=float(ckpt["width"]))
+    missing, unexpected = model.load_state_dict(ckpt["state_dict"], strict=False)
+    if missing or unexpected:
+        raise MiburiError(f"{path}: checkpoint weights do not fit {ckpt['model']} width {ckpt['width']}")
+    return model.eval()
+
+
+def export_checkpoint(ckpt_path: str | Path, out: str | Path, *, epe: float | None = None,
+                      epe_dataset: str | None = None) -> dict:
+    """Write `out` (.safetensors) and its card; EPE defaults to the checkpoint's last validation."""
+    ckpt_path, out = Path(ckpt_path), Path(out)
+    if out.suffix != ".safetensors":
+        raise MiburiError(f"{out}: export writes safetensors; name the file *.safetensors")
+    ckpt = load_checkpoint(ckpt_path)
+    model = model_from_checkpoint(ckpt, ckpt_path)
+    if epe is None and ckpt.get("val"):
+        last = ckpt["val"][-1]
+        epe, epe_dataset = last.get("epe"), ckpt.get("config", {}).get("val")
+    card = make_card(ckpt, model=model, epe=epe, epe_dataset=epe_dataset)
+    card["source"] = str(ckpt_path)
+    save_weights(model, out, card)
+    return card

@@ -1,0 +1,122 @@
+"""The LightningModule: one network, FlowNet's loss, Adam, the schedule keyed by global step.
+
+Optimisation is manual so that the step counter is ours (the sampler's step), not Lightning's
+count of optimizer calls: a skipped all-bad batch or a resume never shifts data, schedule or
+random numbers. The photometric half of augmentation runs here, batched on the device.
+"""
+
+from __future__ import annotations
+
+import math
+
+import lightning as L
+import torch
+
+from miburi.flow.augment import AugmentConfig, photometric
+from miburi.flow.losses import multiscale_loss
+from miburi.flow.metrics import epe_map
+from miburi.flow.models import create_model
+
+from .data import step_generator
+from .schedule import Schedule
+
+
+def guard_bf16_strided_convs(model: torch.nn.Module) -> int:
+    """Run stride-2 convs in fp32 when their input is one pixel wide or high.
+
+    torch 2.13's CPU bf16 convolution returns garbage weight gradients (1e30, inf) for a strided
+    conv on a 1-pixel-wide input; the attention block at 1/64 meets exactly that on crops of
+    <= 128 px. Only those calls change (they are tiny), the weights do not. Returns how many
+    convs are guarded.
+    """
+    n = 0
+    for conv in model.modules():
+        if isinstance(conv, torch.nn.Conv2d) and max(conv.stride) > 1:
+            conv.forward = _fp32_when_thin(conv.forward)
+            n += 1
+    return n
+
+
+def _fp32_when_thin(forward):
+    def guarded(x):
+        if (x.shape[-1] == 1 or x.shape[-2] == 1) and torch.is_autocast_enabled(x.device.type):
+            with torch.autocast(x.device.type, enabled=False):
+                return forward(x.float())
+        return forward(x)
+
+    return guarded
+
+
+class NonFiniteLoss(RuntimeError):
+    def __init__(self, step: int, value: float):
+        super().__init__(f"loss is {value} at step {step}")
+        self.step, self.value = step, value
+
+
+class FlowTrainModule(L.LightningModule):
+    def __init__(self, *, model: str, width: float, schedule: Schedule, augment: AugmentConfig, seed: int,
+                 weight_decay: float = 4e-4):
+        super().__init__()
+        self.model = create_model(model, width=width)
+        guard_bf16_strided_convs(self.model)
+        self.schedule, self.augment, self.seed, self.weight_decay = schedule, augment, seed, weight_decay
+        self.automatic_optimization = False
+        self.next_step = 0  # the step the next batch trains (= steps done)
+        self.in_step = False
+        self.stats = {"loss": 0.0, "epe": 0.0, "n": 0, "pairs": 0, "skipped": 0}
+        self.bad_log: list[str] = []
+        self.optimizer_state: dict | None = None  # loaded on resume, applied in on_fit_start
+
+    def configure_optimizers(self):
+        decay = [p for p in self.model.parameters() if p.ndim > 1]
+        rest = [p for p in self.model.parameters() if p.ndim <= 1]  # biases, BatchNorm: no decay
+        groups = [{"params": decay, "weight_decay": self.weight_decay}, {"params": rest, "weight_decay": 0.0}]
+        return torch.optim.Adam(groups, lr=self.schedule.lr, betas=(0.9, 0.999))
+
+    def on_fit_start(self) -> None:
+        if self.optimizer_state is not None:
+            opt = self.optimizers()
+            getattr(opt, "optimizer", opt).load_state_dict(self.optimizer_state)
+            self.optimizer_state = None
+
+    def training_step(self, batch, batch_idx):
+        step = int(batch["step"])
+        for name, err in batch["bad"]:
+            self.stats["skipped"] += 1
+            self.bad_log.append(f"step {step}: skipped bad sample {name}: {err}")
+        if batch["size"] == 0:
+            self.next_step = step + 1
+            return None
+        self.in_step = True
+        opt = self.optimizers()
+        lr = self.schedule.lr_at(step)
+        for group in opt.param_groups:
+            group["lr"] = lr
+        img1, img2 = photometric(batch["img1"], batch["img2"], generator=step_generator(self.seed, step, 2), cfg=self.augment)
+        out = self.model(img1, img2)
+        loss, logs = multiscale_loss(out, batch["flow"], batch["valid"])
+        value = float(loss.detach())
+        if not math.isfinite(value):
+            raise NonFiniteLoss(step, value)
+        opt.zero_grad(set_to_none=True)
+        self.manual_backward(loss)
+        opt.step()
+        self.next_step = step + 1
+        self.in_step = False
+        with torch.no_grad():
+            v = batch["valid"].bool()
+            err = epe_map(out["flow"].detach(), batch["flow"])
+            epe = float(err[v].mean()) if v.any() else float("nan")
+        self.stats["loss"] += value
+        self.stats["epe"] += 0.0 if math.isnan(epe) else epe
+        self.stats["n"] += 1
+        self.stats["pairs"] += int(batch["size"])
+        self.log("loss", value, prog_bar=True, on_step=True, batch_size=int(batch["size"]))
+        self.log("epe", epe, prog_bar=True, on_step=True, batch_size=int(batch["size"]))
+        self.log("lr", lr, prog_bar=False, on_step=True, batch_size=int(batch["size"]))
+        return None
+
+    def params_finite(self) -> bool:
+        """Weights and BatchNorm statistics: a NaN in either must never reach a checkpoint."""
+        tensors = list(self.model.parameters()) + [b for b in self.model.buffers() if b.is_floating_point()]
+        return all(bool(torch.isfinite(t).all()) for t in tensors)

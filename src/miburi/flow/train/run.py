@@ -1,0 +1,153 @@
+"""One training run from start (or from OUT/last.ckpt) to an exported safetensors file."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+import warnings
+from pathlib import Path
+
+import lightning as L
+import torch
+
+from miburi.errors import MiburiError
+from miburi.flow.augment import AugmentConfig
+from miburi.flow.profile import count_params
+
+from .checkpoint import LAST, check_compatible, clean_stale_temps, load_checkpoint
+from .config import FIXED_ON_RESUME, TrainConfig, accelerator, resolve_precision
+from .data import FlowDataModule
+from .export import export_checkpoint
+from .module import FlowTrainModule, NonFiniteLoss
+from .monitor import TrainMonitor, truncate_log, validate
+from .schedule import make_schedule
+
+MODEL_FILE = "model.safetensors"
+
+
+def _merge_resumed(cfg: TrainConfig, ckpt: dict, path: Path, explicit: set[str] | None) -> TrainConfig:
+    """The checkpoint's run, with what may change (steps, logging, devices...) taken from `cfg`."""
+    check_compatible(ckpt, path, model=cfg.model if explicit is None or "model" in explicit else None,
+                     width=cfg.width if explicit is None or "width" in explicit else None)
+    saved = TrainConfig.from_dict(ckpt["config"])
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in ("extra", "out", "progress") or (explicit is not None and f.name not in explicit):
+            continue
+        new, old = getattr(cfg, f.name), getattr(saved, f.name)
+        if f.name in FIXED_ON_RESUME and new != old:
+            raise MiburiError(f"{path}: run was started with {f.name}={old!r}; it cannot change to {new!r} on --resume")
+        setattr(saved, f.name, new)
+    saved.out, saved.progress = cfg.out, cfg.progress
+    return saved
+
+
+def _datasets(cfg: TrainConfig):
+    from miburi.flow.data import parse_dataset_spec
+
+    train_set = parse_dataset_spec(cfg.dataset)
+    if len(train_set) == 0:
+        raise MiburiError(f"{cfg.dataset}: no training pairs")
+    val_set = parse_dataset_spec(cfg.val) if cfg.val else None
+    return train_set, val_set
+
+
+def _quiet_lightning() -> None:
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    warnings.filterwarnings("ignore", message=r".*does not have many workers.*")
+    warnings.filterwarnings("ignore", message=r".*smaller than the logging interval.*")
+    warnings.filterwarnings("ignore", message=r".*`training_step` returned `None`.*")
+
+
+def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | None = None) -> dict:
+    """Train (or continue) a run; returns the model card of the exported weights.
+
+    `resume`: True continues OUT/last.ckpt if present, a path continues that checkpoint.
+    `explicit`: the config fields the caller set (None: all); others come from the checkpoint.
+    """
+    out = cfg.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    clean_stale_temps(out)
+    last = out / LAST
+    ckpt_path = Path(resume) if isinstance(resume, (str, Path)) and resume not in ("", "auto") else last
+    ckpt = None
+    if resume and ckpt_path.exists():
+        ckpt = load_checkpoint(ckpt_path)
+        cfg = _merge_resumed(cfg, ckpt, ckpt_path, explicit)
+    elif resume and ckpt_path != last:
+        raise MiburiError(f"{ckpt_path}: checkpoint not found")
+    elif not resume and last.exists():
+        raise MiburiError(f"{last}: a run exists here; pass --resume to continue it or choose another --out")
+    if ckpt is None and not (cfg.model and cfg.dataset):
+        raise MiburiError(f"{last}: no checkpoint to resume; a new run needs --model and --dataset")
+    schedule = make_schedule(cfg.schedule, lr=cfg.lr, steps=cfg.steps)
+    start = int(ckpt["step"]) if ckpt else 0
+    if start >= schedule.steps:
+        if not (out / MODEL_FILE).exists():
+            return export_checkpoint(ckpt_path, out / MODEL_FILE)
+        print(f"{out}: already trained for {start} steps; nothing to do", file=sys.stderr)
+        from miburi.flow.weights import read_card
+
+        return read_card(out / MODEL_FILE)
+    try:
+        augment = AugmentConfig.preset(cfg.augment)
+    except ValueError as exc:
+        raise MiburiError(f"--augment: {exc}") from None
+    accel = accelerator()
+    precision = resolve_precision(cfg.precision, accelerator=accel)
+    cfg.extra = {**cfg.extra, "precision": precision}
+    train_set, val_set = _datasets(cfg)
+
+    torch.manual_seed(cfg.seed)  # the initial weights
+    module = FlowTrainModule(model=cfg.model, width=cfg.width, schedule=schedule, augment=augment, seed=cfg.seed,
+                             weight_decay=cfg.weight_decay)
+    if not ckpt and (out / "log.jsonl").exists():
+        (out / "log.jsonl").unlink()  # a run killed before its first checkpoint starts over
+    if ckpt:
+        module.model.load_state_dict(ckpt["state_dict"])
+        module.optimizer_state = ckpt["optimizer"]
+        module.next_step = start
+        truncate_log(out / "log.jsonl", before_step=start)
+    data = FlowDataModule(train_set, batch=cfg.batch, crop_hw=cfg.crop, augment=augment, seed=cfg.seed,
+                          start=start, stop=schedule.steps, workers=cfg.workers)
+    bf16 = precision.startswith("bf16")
+    monitor = TrainMonitor(cfg, val_set=val_set, stop=schedule.steps, prior=ckpt or {}, bf16=bf16)
+    print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}, {count_params(module.model) / 1e6:.2f}M params) "
+          f"on {cfg.dataset} ({len(train_set)} pairs): steps {start}..{schedule.steps} ({cfg.schedule}, lr {cfg.lr:g}, "
+          f"halved at {list(schedule.milestones)}), batch {cfg.batch}, crop {cfg.crop[0]}x{cfg.crop[1]}, "
+          f"{precision}, {accel}, out {out}", file=sys.stderr)
+    _quiet_lightning()
+    callbacks: list[L.Callback] = [monitor]
+    if cfg.progress:
+        from lightning.pytorch.callbacks import TQDMProgressBar
+
+        callbacks.append(TQDMProgressBar(refresh_rate=1 if sys.stderr.isatty() else max(1, cfg.log_every)))
+    trainer = L.Trainer(
+        accelerator=accel, devices=cfg.devices, precision=precision, max_epochs=1, max_steps=-1, logger=False,
+        enable_checkpointing=False, enable_model_summary=False, num_sanity_val_steps=0, limit_val_batches=0,
+        use_distributed_sampler=False, enable_progress_bar=cfg.progress, callbacks=callbacks,
+    )
+    try:
+        trainer.fit(module, datamodule=data)
+    except NonFiniteLoss as exc:
+        raise MiburiError(f"{exc}: training stopped; the last good checkpoint {last} is kept "
+                          f"(step {_saved_step(last)}); try a lower --lr or check the data") from None
+    if not trainer.is_global_zero:
+        return {}
+    if module.next_step < schedule.steps:
+        raise MiburiError(f"training stopped at step {module.next_step} of {schedule.steps}; continue with --resume")
+    epe = None
+    if val_set is not None:  # the card's EPE: full precision, the whole validation set
+        epe = validate(module.model, val_set, limit=cfg.val_limit, bf16=False)
+    card = export_checkpoint(last, out / MODEL_FILE, epe=epe, epe_dataset=cfg.val)
+    if monitor.skipped:
+        print(f"miburi: warning: {monitor.skipped} unreadable samples were skipped", file=sys.stderr)
+    return card
+
+
+def _saved_step(path: Path) -> str:
+    try:
+        return str(load_checkpoint(path)["step"])
+    except MiburiError:
+        return "none"

@@ -1,0 +1,114 @@
+"""`miburi gesture eval`: accuracy, per-class accuracy, confusion and recognition runtime.
+
+Every video goes through `Recognizer.predict` from its decoded frames, so the accuracy and the
+seconds per video are those of the deployed pipeline (flow included), not of a cache.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from miburi.errors import DataError, MiburiError
+from miburi.gesture.data.base import GestureDataset
+from miburi.gesture.data.video import TruncatedVideo, read_video
+from miburi.gesture.tsn.recognizer import Recognizer
+
+from .data import check_labels
+
+
+def check_classes(recognizer: Recognizer, dataset: GestureDataset, where: str) -> None:
+    if list(recognizer.classes) != list(dataset.classes):
+        raise MiburiError(f"{where}: model classes {recognizer.classes} differ from {dataset.name}'s "
+                          f"{dataset.classes}; evaluate on the data set it was trained for")
+
+
+def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "model",
+             progress: bool = True, warn=None) -> dict:
+    """The metrics dict (`accuracy` in [0,1], `per_class`, `confusion`, `seconds_per_video`, ...)."""
+    warn = warn or (lambda m: print(f"miburi: warning: {m}", file=sys.stderr))
+    check_labels(dataset)
+    check_classes(recognizer, dataset, where)
+    n = len(dataset.classes)
+    confusion = np.zeros((n, n), np.int64)
+    seconds, parts, decode, failed, videos = [], [], [], [], []
+    for it in tqdm(dataset.items, unit="video", desc="eval", disable=not progress, dynamic_ncols=True):
+        t0 = time.perf_counter()
+        try:
+            frames = read_video(it.path)
+        except TruncatedVideo as exc:
+            if exc.partial is None or len(exc.partial) < 2:
+                failed.append((str(it.path), str(exc)))
+                warn(str(exc))
+                continue
+            frames = exc.partial
+        except DataError as exc:
+            failed.append((str(it.path), str(exc)))
+            warn(str(exc))
+            continue
+        decode.append(time.perf_counter() - t0)
+        probs, sec = recognizer.predict(frames)
+        pred = int(np.argmax(probs))
+        confusion[it.label, pred] += 1
+        seconds.append(sec)
+        parts.append(recognizer.last_timing)
+        videos.append({"clip_id": it.clip_id, "label": dataset.classes[it.label],
+                       "predicted": dataset.classes[pred], "confidence": float(probs[pred]), "seconds": sec})
+    done = int(confusion.sum())
+    if not done:
+        raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
+    support = confusion.sum(axis=1)
+    per_class = {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(dataset.classes)}
+    mean = lambda key: float(np.mean([p[key] for p in parts]))  # noqa: E731
+    card = recognizer.card
+    return {
+        "accuracy": float(np.trace(confusion) / done), "videos": done, "failed": [f for f, _ in failed],
+        "per_class": per_class, "support": {c: int(s) for c, s in zip(dataset.classes, support)},
+        "classes": list(dataset.classes), "confusion": confusion.tolist(),
+        "seconds_per_video": float(np.mean(seconds)), "median_seconds_per_video": float(np.median(seconds)),
+        "seconds_breakdown": {k: mean(k) for k in ("resize", "flow", "tsn")},
+        "decode_seconds_per_video": float(np.mean(decode)),
+        "dataset": dataset.name, "crops": recognizer.crops, "snippets": recognizer.snippets,
+        "backbone": card["backbone"], "input_size": card["input_size"], "flow_method": card["flow"]["method"],
+        "flow_size": card["flow"]["size"], "bf16": recognizer.bf16, "device": str(recognizer.device),
+        "per_video": videos,
+    }
+
+
+def save_confusion_png(path: str | Path, result: dict) -> Path:
+    """Row-normalised confusion matrix (true rows, predicted columns), counts in the cells."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from miburi.utils.atomic import atomic_path
+
+    cm = np.asarray(result["confusion"], np.float64)
+    norm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
+    names = result["classes"]
+    side = max(4.0, 0.55 * len(names) + 2)
+    fig, ax = plt.subplots(figsize=(side + 1, side))
+    im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+    ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(f"accuracy {100 * result['accuracy']:.1f}% ({result['videos']} videos)")
+    if len(names) <= 30:
+        for i in range(len(names)):
+            for j in range(len(names)):
+                if cm[i, j]:
+                    ax.text(j, i, int(cm[i, j]), ha="center", va="center", fontsize=7,
+                            color="white" if norm[i, j] > 0.5 else "black")
+    fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    return path

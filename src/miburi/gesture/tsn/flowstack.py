@@ -1,0 +1,49 @@
+"""From frames to TSN's flow stacks, shared by training (on-the-fly / end-to-end) and the
+recognizer, so both feed the network exactly the same thing."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from miburi.errors import DataError
+
+from .sampling import snippet_fields, eval_offsets
+
+
+def frames_tensor(frames: np.ndarray | torch.Tensor, device: torch.device | str = "cpu") -> torch.Tensor:
+    """uint8 (..., H, W, 3) RGB -> float (..., 3, H, W) in [0,1], the flow methods' input."""
+    t = torch.as_tensor(np.ascontiguousarray(frames) if isinstance(frames, np.ndarray) else frames).to(device)
+    return t.movedim(-1, -3).float().div_(255.0)
+
+
+def compute_flow(method: torch.nn.Module, img1: torch.Tensor, img2: torch.Tensor, *, batch: int = 16) -> torch.Tensor:
+    """Flow (N,2,H,W) px of N pairs of (N,3,H,W) images, `batch` pairs per forward pass.
+    Gradients flow when enabled (end-to-end training)."""
+    if img1.shape[0] == 0:
+        raise DataError("no frame pairs to compute flow for")
+    out = [method(img1[i:i + batch], img2[i:i + batch])["flow"] for i in range(0, img1.shape[0], batch)]
+    return torch.cat(out).float()
+
+
+def stack_fields(fields: torch.Tensor, index: torch.Tensor | np.ndarray) -> torch.Tensor:
+    """fields (F,2,H,W), index (S,L) of fields -> (S, 2L, H, W), channels x1,y1,x2,y2,..."""
+    idx = torch.as_tensor(np.asarray(index), dtype=torch.long, device=fields.device)
+    s, l = idx.shape
+    return fields[idx.reshape(-1)].reshape(s, 2 * l, *fields.shape[-2:])
+
+
+def eval_stacks(method: torch.nn.Module, frames: np.ndarray, *, snippets: int, length: int,
+                batch: int = 16, device: str | torch.device = "cpu") -> torch.Tensor:
+    """(snippets, 2L, H, W) flow stacks of a clip's evenly spaced snippets. Only the fields the
+    snippets use are computed (each once), which is all of a short clip and a fraction of a long one."""
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise DataError(f"frames must be uint8 (T,H,W,3), got shape {tuple(frames.shape)}")
+    n = frames.shape[0] - 1
+    if n < 1:
+        raise DataError(f"a clip of {frames.shape[0]} frame(s) has no motion; recognition needs >= 2 frames")
+    index = snippet_fields(eval_offsets(n, snippets, length=length), n, length=length)
+    needed, inverse = np.unique(index, return_inverse=True)
+    fields = compute_flow(method, frames_tensor(frames[needed], device), frames_tensor(frames[needed + 1], device),
+                          batch=batch)
+    return stack_fields(fields, inverse.reshape(index.shape))

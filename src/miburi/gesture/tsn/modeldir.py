@@ -1,0 +1,116 @@
+"""A deployable gesture model is one folder, self-contained::
+
+    DIR/card.json           classes, backbone, segments, input size, flow method/size/width
+    DIR/model.safetensors   the TSN (backbone + classifier)
+    DIR/flow.safetensors    the flow network that produced its training flow (+ flow.json, the
+                            flow model card), absent for a classical method
+
+Copying DIR is enough to run it on a robot: nothing refers outside it. The card is written last
+so a folder with a card has its weights.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import torch
+
+from miburi.errors import MiburiError
+from miburi.utils.atomic import atomic_path, atomic_write_text
+
+from .model import TSN
+
+FORMAT = "miburi-tsn/2"  # /2: camera-compensated input (transforms.compensate_camera); /1 models lack it
+OLD_FORMATS = ("miburi-tsn/1",)
+CARD = "card.json"
+MODEL = "model.safetensors"
+FLOW = "flow.safetensors"
+
+
+def save_model_dir(out: str | Path, tsn: TSN, card: dict, *, flow_net: torch.nn.Module | None = None,
+                   flow_card: dict | None = None, flow_weights: str | Path | None = None) -> dict:
+    """Write DIR. The flow network comes as a module (trained end-to-end) or a weights file to copy."""
+    from safetensors.torch import save_file
+
+    from miburi.flow.weights import card_path, save_weights
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().float().contiguous().cpu() for k, v in tsn.state_dict().items()}
+    with atomic_path(out / MODEL) as tmp:
+        save_file(state, str(tmp))
+    flow = dict(card["flow"])
+    if flow_net is not None:
+        save_weights(flow_net, out / FLOW, dict(flow_card or {}))
+        flow["weights"] = FLOW
+    elif flow_weights is not None:
+        src = Path(flow_weights)
+        with atomic_path(out / FLOW) as tmp:
+            shutil.copyfile(src, tmp)
+        fc = dict(flow_card) if flow_card is not None else json.loads(card_path(src).read_text()) if card_path(src).exists() else {}
+        atomic_write_text(card_path(out / FLOW), json.dumps(fc, indent=2, sort_keys=True) + "\n")
+        flow["weights"] = FLOW
+    else:
+        flow["weights"] = None
+    card = {**card, "format": FORMAT, "flow": flow}
+    atomic_write_text(out / CARD, json.dumps(card, indent=2, sort_keys=True) + "\n")
+    return card
+
+
+def read_card(path: str | Path) -> dict:
+    d = Path(path)
+    p = d / CARD
+    if not p.is_file():
+        raise MiburiError(f"{d}: not a gesture model folder (no {CARD}; train one with `miburi gesture train`)")
+    try:
+        card = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise MiburiError(f"{p}: unreadable model card ({exc})") from None
+    if isinstance(card, dict) and card.get("format") in OLD_FORMATS:
+        raise MiburiError(f"{p}: a {card['format']} model, trained without camera-motion compensation; today's "
+                          f"input pipeline would feed it other inputs (retrain it)")
+    if not isinstance(card, dict) or card.get("format") != FORMAT:
+        raise MiburiError(f"{p}: not a {FORMAT} model card")
+    for key in ("classes", "backbone", "segments", "length", "input_size", "flow"):
+        if key not in card:
+            raise MiburiError(f"{p}: model card lacks {key!r}")
+    return card
+
+
+def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
+    from miburi.flow.weights import load_state
+
+    d = Path(path)
+    card = card or read_card(d)
+    tsn = TSN(len(card["classes"]), backbone=card["backbone"], segments=int(card["segments"]),
+              length=int(card["length"]))
+    missing, unexpected = tsn.load_state_dict(load_state(d / MODEL), strict=False)
+    if missing or unexpected:
+        raise MiburiError(f"{d / MODEL}: weights do not fit a {card['backbone']} TSN with {len(card['classes'])} "
+                          f"classes ({len(missing)} missing, {len(unexpected)} unexpected keys)")
+    return tsn.eval()
+
+
+def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
+    """The card's flow method, with the folder's own weights for a network."""
+    from miburi.flow.methods import load_method
+
+    d = Path(path)
+    card = card or read_card(d)
+    flow = card["flow"]
+    if flow.get("weights"):
+        return load_method(flow["method"], weights=str(d / flow["weights"]))
+    check_deployable(d, card)  # never an untrained network in place of the trained one
+    return load_method(flow["method"])
+
+
+def check_deployable(path: str | Path, card: dict) -> None:
+    """A network method without its weights cannot compute the flow the TSN was trained on."""
+    from miburi.flow.classical import list_classical
+
+    flow = card["flow"]
+    if not flow.get("weights") and flow["method"] not in list_classical():
+        raise MiburiError(f"{path}: trained on {flow['method']} flow, but its weights are not in the folder "
+                          f"(retrain or re-export with --flow-weights)")

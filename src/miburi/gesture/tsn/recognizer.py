@@ -1,0 +1,89 @@
+"""Video in, gesture out: the one object the live pipeline and `miburi gesture eval` use.
+
+`predict` times everything after decoding (resize to the flow size, flow of the fields the
+snippets need, crops, TSN, consensus), because that is the paper's recognition runtime and what
+a robot waits for between the end of a gesture and its command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from miburi.errors import DataError, MiburiError
+
+from .flowstack import eval_stacks
+from .modeldir import load_flow, load_tsn, read_card
+from .model import TSN
+from .sampling import TEST_SNIPPETS
+from .transforms import test_transform
+
+
+def _bf16(precision: str, device: torch.device) -> bool:
+    from miburi.flow.train.config import resolve_precision
+
+    accel = "gpu" if device.type == "cuda" else "cpu"
+    return resolve_precision(precision, accelerator=accel).startswith("bf16")
+
+
+class Recognizer:
+    def __init__(self, tsn: TSN, flow: torch.nn.Module, card: dict, *, crops: int = 1, snippets: int | None = None,
+                 device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16) -> None:
+        if crops not in (1, 10):
+            raise MiburiError(f"crops must be 1 or 10, got {crops}")
+        self.card, self.crops = card, int(crops)
+        self.snippets = int(snippets or card.get("test_snippets", TEST_SNIPPETS))
+        if self.snippets < 1:
+            raise MiburiError(f"snippets must be >= 1, got {self.snippets}")
+        self.device = torch.device(device)
+        self.tsn, self.flow = tsn.to(self.device).eval(), flow.to(self.device).eval()
+        self.classes: list[str] = list(card["classes"])
+        self.flow_size = tuple(int(v) for v in card["flow"]["size"])  # (W, H)
+        self.input_size, self.length = int(card["input_size"]), int(card["length"])
+        self.bf16, self.batch = _bf16(precision, self.device), int(batch)
+        self.last_timing: dict[str, float] = {}
+
+    @classmethod
+    def from_dir(cls, path: str | Path, **kw) -> "Recognizer":
+        card = read_card(path)
+        return cls(load_tsn(path, card), load_flow(path, card), card, **kw)
+
+    def _autocast(self):
+        if not self.bf16:
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=torch.bfloat16)
+
+    def _resize(self, frames: np.ndarray) -> np.ndarray:
+        from miburi.gesture.data.video import resize_frame
+
+        if frames.shape[1:3] == (self.flow_size[1], self.flow_size[0]):
+            return frames
+        return np.stack([resize_frame(f, self.flow_size) for f in frames])
+
+    def predict(self, frames: np.ndarray) -> tuple[np.ndarray, float]:
+        """uint8 (T,H,W,3) RGB frames -> (class probabilities (C,), seconds taken)."""
+        frames = np.asarray(frames)
+        if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
+            raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
+        t0 = time.perf_counter()
+        small = self._resize(frames)
+        t1 = time.perf_counter()
+        with torch.inference_mode(), self._autocast():
+            stacks = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
+                                 batch=self.batch, device=self.device)
+            t2 = time.perf_counter()
+            x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
+            x = x.reshape(1, -1, *x.shape[2:])
+            chunk = max(1, self.snippets)
+            scores = torch.cat([self.tsn.snippet_scores(x[:, i:i + chunk]) for i in range(0, x.shape[1], chunk)], 1)
+            probs = torch.softmax(scores.float().mean(dim=1)[0], dim=-1).cpu().numpy()
+        t3 = time.perf_counter()
+        self.last_timing = {"resize": t1 - t0, "flow": t2 - t1, "tsn": t3 - t2, "total": t3 - t0}
+        return probs.astype(np.float32), t3 - t0
+
+    def label(self, probs: np.ndarray) -> str:
+        return self.classes[int(np.argmax(probs))]

@@ -1,0 +1,137 @@
+"""The recogniser seen by the live pipeline: a window of flow fields in, class probabilities out.
+
+Flow is computed once per frame pair as frames arrive, so the recogniser takes *flow*, not
+frames: ``predict(flows (T,2,h,w) float32 px) -> probs (C,)`` plus `classes`, `flow_size`
+(W,H) and, optionally, the `flow` method it was trained on. `SnippetRecognizer` implements it
+TSN-style (evenly spaced snippets of `length` fields stacked x1,y1,x2,y2..., per-snippet scores
+averaged), around any scoring network; `load_recognizer(DIR)` reads either a TSN model folder
+(`card.json`, miburi.gesture.tsn) or an exported window model (`recognizer.json` + `model.pt2`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from pathlib import Path
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+import torch
+
+from miburi.errors import MiburiError
+
+WINDOW_FORMAT = "miburi-window/1"
+WINDOW_CARD, WINDOW_MODEL = "recognizer.json", "model.pt2"
+
+
+class WindowRecognizer(Protocol):
+    classes: Sequence[str]
+    flow_size: tuple[int, int]  # (W, H) the flow resolution it expects
+    flow: torch.nn.Module | None  # the flow method it was trained with, if it carries one
+
+    def predict(self, flows: np.ndarray) -> np.ndarray: ...
+
+
+def snippet_index(num_fields: int, snippets: int, length: int) -> np.ndarray:
+    """(snippets, length) field indices: TSN's test sampling (centres of equal segments),
+    clamped so a window shorter than a snippet repeats its edge fields."""
+    span = max(num_fields - length + 1, 1)
+    tick = span / float(snippets)
+    starts = np.array([int(tick / 2.0 + tick * i) for i in range(snippets)], np.int64)
+    return np.clip(starts[:, None] + np.arange(length)[None, :], 0, num_fields - 1)
+
+
+class SnippetRecognizer:
+    """`score`: (N, 2L, H, W) flow stacks in px -> (N, C) logits, one row per snippet."""
+
+    def __init__(self, score: Callable[[torch.Tensor], torch.Tensor], classes: Sequence[str], *,
+                 flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
+                 flow: torch.nn.Module | None = None) -> None:
+        if length < 1 or snippets < 1:
+            raise MiburiError(f"length and snippets must be >= 1, got {length} and {snippets}")
+        self.score, self.classes = score, tuple(classes)
+        self.flow_size, self.length, self.snippets, self.flow = tuple(flow_size), length, snippets, flow
+
+    def predict(self, flows: np.ndarray) -> np.ndarray:
+        if flows.ndim != 4 or flows.shape[1] != 2 or flows.shape[0] < 1:
+            raise MiburiError(f"a flow window must be (T>=1,2,H,W), got {tuple(flows.shape)}")
+        index = snippet_index(flows.shape[0], self.snippets, self.length)
+        x = torch.from_numpy(np.ascontiguousarray(flows[index.reshape(-1)], np.float32))
+        x = x.reshape(self.snippets, 2 * self.length, *flows.shape[2:])
+        with torch.inference_mode():
+            logits = self.score(x).float().cpu()
+        if logits.ndim != 2 or logits.shape[1] != len(self.classes):
+            raise MiburiError(f"recogniser returned scores {tuple(logits.shape)} for {len(self.classes)} classes")
+        return torch.softmax(logits.mean(dim=0), dim=-1).numpy().astype(np.float32)
+
+    @classmethod
+    def from_tsn(cls, rec) -> "SnippetRecognizer":
+        """Wrap a `miburi.gesture.tsn.recognizer.Recognizer`: its TSN, crops, snippet count,
+        flow size and flow method, with its own test transform — the live path feeds it exactly
+        what `miburi gesture eval` does, only from flow computed incrementally."""
+        from miburi.gesture.tsn.transforms import test_transform
+
+        autocast = getattr(rec, "_autocast", contextlib.nullcontext)  # bf16 where the model runs in it
+
+        def score(x: torch.Tensor) -> torch.Tensor:
+            crops = test_transform(x.to(rec.device), rec.input_size, crops=rec.crops)  # (crops, N, 2L, S, S)
+            with autocast():
+                return rec.tsn.snippet_scores(crops.reshape(1, -1, *crops.shape[2:]))[0]
+
+        return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length,
+                   snippets=rec.snippets, flow=rec.flow)
+
+
+def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequence[str],
+                      flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
+                      flow_method: str | None = None, flow_weights: str | None = None) -> Path:
+    """Export `net` ((snippets, 2L, H, W) px -> (snippets, C) logits) with torch.export, so any
+    scoring network — not only the project's TSN — can be deployed without its Python class."""
+    from miburi.utils.atomic import atomic_path, atomic_write_text
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    w, h = flow_size
+    example = torch.zeros(snippets, 2 * length, h, w)
+    program = torch.export.export(net.eval(), (example,))
+    with atomic_path(out / WINDOW_MODEL) as tmp:
+        torch.export.save(program, str(tmp))
+    card = {"format": WINDOW_FORMAT, "classes": list(classes), "flow_size": [w, h], "length": length,
+            "snippets": snippets, "flow": {"method": flow_method, "weights": flow_weights}}
+    atomic_write_text(out / WINDOW_CARD, json.dumps(card, indent=2) + "\n")
+    return out
+
+
+def _load_window(path: Path) -> SnippetRecognizer:
+    from miburi.flow.methods import load_method
+
+    try:
+        card = json.loads((path / WINDOW_CARD).read_text(encoding="utf-8"))
+        classes, (w, h) = card["classes"], card["flow_size"]
+        length, snippets = int(card["length"]), int(card["snippets"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise MiburiError(f"{path / WINDOW_CARD}: not a window-recogniser card ({exc})") from None
+    if card.get("format") != WINDOW_FORMAT:
+        raise MiburiError(f"{path / WINDOW_CARD}: format {card.get('format')!r}, expected {WINDOW_FORMAT!r}")
+    try:
+        net = torch.export.load(str(path / WINDOW_MODEL)).module()
+    except Exception as exc:  # noqa: BLE001 - torch raises many types for a bad archive
+        raise MiburiError(f"{path / WINDOW_MODEL}: cannot load exported model ({type(exc).__name__})") from None
+    flow_card = card.get("flow") or {}
+    flow = None
+    if flow_card.get("method"):
+        weights = flow_card.get("weights")
+        flow = load_method(flow_card["method"], weights=str(path / weights) if weights else None)
+    return SnippetRecognizer(net, classes, flow_size=(int(w), int(h)), length=length, snippets=snippets, flow=flow)
+
+
+def load_recognizer(path: str | Path, **tsn_kw) -> SnippetRecognizer:
+    """A TSN model folder (card.json) or an exported window model (recognizer.json)."""
+    path = Path(path)
+    if (path / WINDOW_CARD).is_file():
+        return _load_window(path)
+    if (path / "card.json").is_file():
+        from miburi.gesture.tsn.recognizer import Recognizer
+
+        return SnippetRecognizer.from_tsn(Recognizer.from_dir(path, **tsn_kw))
+    raise MiburiError(f"{path}: not a gesture model folder (no card.json or {WINDOW_CARD})")

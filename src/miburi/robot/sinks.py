@@ -1,0 +1,97 @@
+"""Where commands go: `stdout`, `jsonl:FILE`, `ros:/topic` (ROS 1), `ros2:/topic` (rclpy).
+
+Every sink receives the same JSON object (see `command_message`), one per recognised gesture,
+so a robot integration can be developed against stdout or a file and deployed on ROS unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+from miburi.errors import MiburiError
+
+
+class Sink(Protocol):
+    name: str
+
+    def send(self, message: dict[str, Any]) -> bool: ...
+
+    def close(self) -> None: ...
+
+
+def command_message(decision, command: dict[str, Any] | None, *, seq: int, source: str = "") -> dict[str, Any]:
+    """The JSON every sink carries. `t` and `window` are on the source's timeline (s);
+    `latency_ms` is wall time from the end of the gesture to sending; `stamp` is Unix time."""
+    return {
+        "seq": seq, "t": round(decision.t, 3), "stamp": round(time.time(), 3), "gesture": decision.gesture,
+        "command": command, "confidence": round(float(decision.confidence), 4),
+        "window": [round(decision.start, 3), round(decision.end, 3)],
+        "latency_ms": round(decision.latency * 1000.0, 1), "source": source,
+    }
+
+
+def encode(message: dict[str, Any]) -> str:
+    return json.dumps(message, separators=(",", ":"), sort_keys=False)
+
+
+class StdoutSink:
+    name = "stdout"
+
+    def __init__(self, stream=None) -> None:
+        self.stream = stream or sys.stdout
+
+    def send(self, message: dict[str, Any]) -> bool:
+        self.stream.write(encode(message) + "\n")
+        self.stream.flush()
+        return True
+
+    def close(self) -> None:
+        pass
+
+
+class JsonlSink:
+    """Appends one line per command, flushed at once: a crash loses nothing already sent."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.name = f"jsonl:{self.path}"
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.fh = open(self.path, "a", encoding="utf-8")
+        except OSError as exc:
+            raise MiburiError(f"{self.path}: cannot open command log ({exc.strerror or exc})") from None
+
+    def send(self, message: dict[str, Any]) -> bool:
+        self.fh.write(encode(message) + "\n")
+        self.fh.flush()
+        return True
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def open_sink(spec: str, *, node: str = "miburi", latch: bool = False, queue_size: int = 10,
+              log: Callable[[str], None] | None = None, stats=None) -> Sink:
+    if spec in ("stdout", "-"):
+        return StdoutSink()
+    if spec.startswith("jsonl:") and len(spec) > 6:
+        return JsonlSink(spec[6:])
+    if spec.startswith("ros:"):
+        from .ros1_sink import Ros1Sink
+
+        return Ros1Sink(spec[4:], node=node, latch=latch, queue_size=queue_size, log=log, stats=stats)
+    if spec.startswith("ros2:"):
+        from .ros2_sink import Ros2Sink
+
+        return Ros2Sink(spec[5:], node=node, latch=latch, queue_size=queue_size)
+    raise MiburiError(f"sink {spec!r}: expected stdout, jsonl:FILE, ros:/topic or ros2:/topic")
+
+
+def check_topic(topic: str, spec: str) -> str:
+    if not topic.startswith("/") or len(topic) < 2 or any(c.isspace() for c in topic):
+        raise MiburiError(f"sink {spec!r}: topic must look like /miburi/command")
+    return topic

@@ -1,0 +1,204 @@
+"""`miburi flow train`: learning, kill -9 and resume, errors, NaN, bad samples, export."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from miburi.cli.main import main
+from miburi.errors import MiburiError
+from miburi.flow.data.synth_chairs import generate_chairs, pair_paths
+from miburi.flow.methods import load_method
+from miburi.flow.train import TrainConfig, load_checkpoint, make_schedule, resolve_precision, train
+from miburi.flow.train import config as train_config
+from miburi.flow.train.data import StepBatchSampler
+
+pytestmark = pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*")
+
+TINY = dict(width=0.25, batch=4, crop=(64, 96), workers=0, progress=False, log_every=1, val_limit=2)
+
+
+@pytest.fixture(scope="module")
+def chairs(tmp_path_factory):
+    """10 pairs of 128x96 (6 train); one training pair's flow is truncated (a bad sample to skip)."""
+    root = tmp_path_factory.mktemp("chairs")
+    generate_chairs(root, pairs=10, width=128, height=96, seed=1, workers=1, test_fraction=0.4, progress=False)
+    labels = (root / "FlyingChairs_train_val.txt").read_text().split()
+    bad = labels.index("1")
+    flo = pair_paths(root, bad)[2]
+    flo.write_bytes(flo.read_bytes()[:100])
+    return root
+
+
+def log_lines(out):
+    return [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def trained(chairs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig(model="flownets", dataset=f"chairs:{chairs}:train", val=f"chairs:{chairs}:test", out=str(out),
+                      steps=50, lr=1e-3, augment="none", val_every=25, ckpt_every=10, **TINY)
+    card = train(cfg)
+    return out, card
+
+
+def fixed_batch_loss(model, chairs):
+    """The multi-scale loss on the readable training pairs (centre crops), in eval mode."""
+    from miburi.errors import DataError
+    from miburi.flow.data import parse_dataset_spec
+    from miburi.flow.losses import multiscale_loss
+
+    ds = parse_dataset_spec(f"chairs:{chairs}:train")
+    items = []
+    for i in range(len(ds)):
+        try:
+            items.append(ds[i])
+        except DataError:  # the truncated pair
+            pass
+    img1, img2, flow, valid = (torch.stack([it[k][..., 16:80, 16:112] for it in items]) for k in range(4))
+    with torch.no_grad():
+        return float(multiscale_loss(model.eval()(img1, img2), flow, valid)[0])
+
+
+def test_fifty_steps_lower_the_loss_and_skip_the_bad_sample(trained, chairs):
+    from miburi.flow.models import create_model
+
+    out, card = trained
+    assert len([r for r in log_lines(out) if "loss" in r]) == 50
+    torch.manual_seed(0)  # train() seeds the initial weights with the run's seed (0)
+    before = fixed_batch_loss(create_model("flownets", width=0.25), chairs)
+    after = fixed_batch_loss(load_method(weights=str(out / "model.safetensors")), chairs)
+    assert after < 0.7 * before, (before, after)
+    assert card["skipped_samples"] >= 1  # the truncated .flo was reported, not fatal
+    assert card["steps"] == 50 and card["epe"] is not None
+
+
+def test_export_card_and_weights_alone_rebuild_the_model(trained, tmp_path):
+    out, card = trained
+    for key in ("model", "width", "dataset", "steps", "epe", "crop", "lr", "schedule", "date", "machine"):
+        assert key in card
+    assert card["crop"] == "64x96" and card["schedule"] == "scaled"
+    code = main(["flow", "export", "--checkpoint", str(out / "last.ckpt"), "--out", str(tmp_path / "f.safetensors")])
+    assert code == 0
+    exported = json.loads((tmp_path / "f.json").read_text())
+    assert exported["model"] == "flownets" and exported["width"] == 0.25 and exported["steps"] == 50
+    a, b = load_method(weights=str(out / "model.safetensors")), load_method(weights=str(tmp_path / "f.safetensors"))
+    x1, x2 = torch.rand(1, 3, 64, 64), torch.rand(1, 3, 64, 64)
+    with torch.no_grad():
+        fa, fb = a(x1, x2)["flow"], b(x1, x2)["flow"]
+    assert torch.equal(fa, fb) and float(fa.abs().mean()) > 0
+
+
+def test_resume_with_another_model_is_a_clear_error(trained, capsys):
+    out, _ = trained
+    assert main(["flow", "train", "--out", str(out), "--resume", "--model", "flownext32"]) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint is for flownets width 0.25, not flownext32" in err and "Traceback" not in err
+    assert main(["flow", "train", "--out", str(out), "--resume", "--width", "0.5"]) == 2
+    assert main(["flow", "train", "--out", str(out), "--model", "flownets", "--dataset", "chairs:x"]) == 2
+    assert "pass --resume" in capsys.readouterr().err
+
+
+def test_kill_minus_nine_then_resume_continues_at_the_checkpoint_step(chairs, tmp_path):
+    out = tmp_path / "killed"
+    argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
+            "--steps", "20", "--batch", "4", "--crop", "64x96", "--workers", "0", "--log-every", "1",
+            "--ckpt-every", "3", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.time() + 90
+        while time.time() < deadline and proc.poll() is None:
+            if (out / "log.jsonl").exists() and len(log_lines(out)) >= 7:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    before = {r["step"]: r["loss"] for r in log_lines(out)}
+    saved = load_checkpoint(out / "last.ckpt")["step"]
+    assert 3 <= saved <= max(before) and saved % 3 == 0
+    assert main([*argv[:2], "--out", str(out), "--resume", "--quiet"]) == 0
+    after = log_lines(out)
+    steps = [r["step"] for r in after]
+    assert steps == list(range(1, 21))  # no gap, no duplicate: the redone steps replaced their lines
+    redone = {r["step"]: r["loss"] for r in after if saved < r["step"] <= max(before)}
+    assert redone, "the kill should leave steps after the checkpoint to redo"
+    for step, loss in redone.items():  # same data, same augmentation, same weights: same loss
+        assert loss == pytest.approx(before[step], rel=1e-3)
+    assert load_checkpoint(out / "last.ckpt")["step"] == 20
+    assert (out / "model.safetensors").exists()
+
+
+def test_nan_loss_stops_with_a_message_and_keeps_the_last_good_checkpoint(chairs, tmp_path, monkeypatch):
+    from miburi.flow.train import module
+
+    real = module.multiscale_loss
+    calls = {"n": 0}
+
+    def poisoned(*a, **kw):
+        calls["n"] += 1
+        loss, logs = real(*a, **kw)
+        return (loss * float("nan") if calls["n"] > 5 else loss), logs
+
+    monkeypatch.setattr(module, "multiscale_loss", poisoned)
+    cfg = TrainConfig(model="flownets", dataset=f"chairs:{chairs}:train", out=str(tmp_path), steps=20, ckpt_every=2, **TINY)
+    with pytest.raises(MiburiError, match=r"loss is nan at step 5.*last good checkpoint .*step 4"):
+        train(cfg)
+    assert load_checkpoint(tmp_path / "last.ckpt")["step"] == 4
+    assert not (tmp_path / "model.safetensors").exists()
+
+
+def test_sampler_order_depends_only_on_the_step():
+    full = list(StepBatchSampler(10, batch=4, seed=3, start=0, stop=8))
+    resumed = list(StepBatchSampler(10, batch=4, seed=3, start=5, stop=8))
+    assert resumed == full[5:]
+    flat = [i for batch in full for _, i in batch]
+    assert sorted(flat[:10]) == list(range(10)) and sorted(flat[10:20]) == list(range(10))  # one pass = a permutation
+    ranks = [list(StepBatchSampler(10, batch=4, seed=3, start=0, stop=8, rank=r, world=2)) for r in (0, 1)]
+    assert [sorted(a + b) for a, b in zip(*ranks)] == [sorted(b) for b in full]
+
+
+def test_schedules_and_precision():
+    short = make_schedule("short", lr=1e-4)
+    assert short.steps == 600_000 and short.lr_at(299_999) == 1e-4 and short.lr_at(300_000) == 5e-5
+    assert short.lr_at(599_999) == 1.25e-5
+    long = make_schedule("long", lr=1e-4)
+    assert long.steps == 1_200_000 and long.milestones == (400_000, 600_000, 800_000, 1_000_000)
+    scaled = make_schedule("scaled", lr=1e-4, steps=600)
+    assert scaled.milestones == (300, 400, 500)
+    with pytest.raises(MiburiError):
+        make_schedule("forever", lr=1e-4)
+    assert resolve_precision("fp32", accelerator="cpu") == "32-true"
+    assert resolve_precision("bf16", accelerator="cpu") == "bf16-mixed"
+    with pytest.raises(MiburiError, match="needs a GPU"):
+        resolve_precision("16-mixed", accelerator="cpu")
+    for has, want in ((True, "bf16-mixed"), (False, "32-true")):
+        orig = train_config.cpu_has_bf16
+        train_config.cpu_has_bf16 = lambda has=has: has
+        try:
+            assert resolve_precision("auto", accelerator="cpu") == want
+        finally:
+            train_config.cpu_has_bf16 = orig
+
+
+def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():
+    from miburi.flow.train.module import guard_bf16_strided_convs
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Conv2d(16, 8, 3, 2, 1))
+    assert guard_bf16_strided_convs(net) == 1
+    x = torch.randn(4, 16, 1, 1)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        net(x).float().square().sum().backward()
+    got = net[0].weight.grad.clone()
+    net.zero_grad()
+    with torch.autocast("cpu", enabled=False):
+        net(x).square().sum().backward()
+    torch.testing.assert_close(got, net[0].weight.grad, rtol=1e-4, atol=1e-4)

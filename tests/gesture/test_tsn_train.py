@@ -1,0 +1,199 @@
+"""TSN training and evaluation end to end, on tiny data sets built here.
+
+Cached flow: synthetic fields whose motion depends on the class (a square moving up, down, or
+sideways), behind a folder data set of placeholder videos (cache mode never decodes them).
+Frames: a few real 64x48 videos of a square moving up or down (on-the-fly classical flow), and
+a tiny `miburi data gestures` set with exact flow for end-to-end training of a 1/8-width FlowNetS.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from miburi.cli.main import main
+from miburi.errors import MiburiError
+from miburi.gesture.flowcache import ClipWriter
+from miburi.gesture.train import TSNTrainConfig, train
+from miburi.gesture.train.data import check_labels
+from miburi.gesture.data.base import GestureDataset
+from miburi.gesture.tsn.modeldir import load_tsn, read_card
+from miburi.gesture.tsn.transforms import center_crop
+
+MOTION = {"up": (0.0, -4.0), "down": (0.0, 4.0), "side": (4.0, 0.0)}  # all their own mirror image
+H, W = 48, 64
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One intra-op thread: on a shared 2-core machine two spinning OpenMP threads run ~5x slower."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _square_flow(rng, motion, fields: int) -> np.ndarray:
+    flow = rng.normal(0, 0.3, (fields, 2, H, W)).astype(np.float32)
+    y, x = rng.integers(4, H - 20), rng.integers(4, W - 20)
+    u, v = motion
+    if v == 0:
+        u *= rng.choice([-1, 1])
+    flow[:, 0, y:y + 16, x:x + 16] += u
+    flow[:, 1, y:y + 16, x:x + 16] += v
+    return flow
+
+
+@pytest.fixture(scope="module")
+def cached(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cached")
+    rng = np.random.default_rng(0)
+    for cls, motion in MOTION.items():
+        for i in range(4):
+            (root / "videos" / cls).mkdir(parents=True, exist_ok=True)
+            (root / "videos" / cls / f"c{i}.mp4").write_bytes(b"")  # never decoded in cache mode
+            w = ClipWriter(root / "cache" / cls / f"c{i}", "npy")
+            w.write(_square_flow(rng, motion, 12))
+            w.finish({"clip_id": f"{cls}/c{i}", "method": "farneback", "size": f"{W}x{H}", "width": W, "height": H})
+    return root
+
+
+def _cfg(root: Path, out: Path, **kw) -> TSNTrainConfig:
+    base = dict(dataset=f"folder:{root / 'videos'}", flow=f"cache:{root / 'cache'}", out=str(out), backbone="small",
+                input_size=32, batch=6, optimizer="adam", lr=2e-3, steps=30, log_every=10, ckpt_every=10,
+                progress=False)
+    return TSNTrainConfig(**{**base, **kw})
+
+
+def _cached_accuracy(model_dir: Path, root: Path) -> float:
+    from miburi.gesture.flowcache import read_flow_stacks
+
+    card = read_card(model_dir)
+    tsn = load_tsn(model_dir, card)
+    correct = n = 0
+    for label, cls in enumerate(card["classes"]):
+        for i in range(4):
+            stacks = torch.from_numpy(read_flow_stacks(root / "cache", [0, 3, 7], clip_id=f"{cls}/c{i}"))
+            with torch.no_grad():
+                pred = int(tsn.predict(center_crop(stacks, card["input_size"])[None]).argmax())
+            correct += pred == label
+            n += 1
+    return correct / n
+
+
+def test_training_on_cached_flow_beats_chance_and_resumes(cached, tmp_path):
+    out = tmp_path / "model"
+    card = train(_cfg(cached, out))
+    assert card["classes"] == ["down", "side", "up"] and card["steps"] == 30
+    assert card["flow"]["method"] == "farneback" and card["flow"]["size"] == [W, H]
+    acc = _cached_accuracy(out, cached)
+    assert acc > 0.6, acc  # chance is 1/3
+    log = [json.loads(line) for line in (out / "train" / "log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in log] == [10, 20, 30]
+    with pytest.raises(MiburiError, match="--resume"):
+        train(_cfg(cached, out))
+    with pytest.raises(MiburiError, match="cannot change"):
+        train(_cfg(cached, out, steps=34, lr=1e-2), resume=True, explicit={"steps", "lr"})
+    card = train(_cfg(cached, out, steps=34), resume=True, explicit={"steps"})
+    assert card["steps"] == 34
+    assert (out / "model.safetensors").stat().st_size + (out / "card.json").stat().st_size < 20e6
+
+
+def _write_videos(root: Path, classes: dict[str, float], clips: int = 2, frames: int = 12) -> None:
+    from miburi.gesture.synth.video import VideoWriter
+
+    rng = np.random.default_rng(1)
+    for cls, dy in classes.items():
+        (root / cls).mkdir(parents=True, exist_ok=True)
+        for i in range(clips):
+            bg = rng.integers(0, 255, (H, W, 3)).astype(np.uint8)
+            x0, y0 = rng.integers(8, 40), 16
+            with VideoWriter(root / cls / f"v{i}.mp4", fps=10, size=(W, H)) as vw:
+                for t in range(frames):
+                    img = bg.copy()
+                    y = int(np.clip(y0 + dy * t, 0, H - 12))
+                    img[y:y + 12, x0:x0 + 12] = (255, 40, 40)
+                    vw.write(img)
+
+
+@pytest.fixture(scope="module")
+def videos(tmp_path_factory):
+    root = tmp_path_factory.mktemp("videos")
+    _write_videos(root / "train", {"up": -2.0, "down": 2.0})
+    from miburi.flow.models import create_model
+    from miburi.flow.weights import save_weights
+
+    torch.manual_seed(0)
+    save_weights(create_model("flownets", width=0.125), root / "flow.safetensors",
+                 {"model": "flownets", "width": 0.125})
+    return root
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """Two mirror-image gestures from `miburi data gestures`, with exact ground-truth flow."""
+    root = tmp_path_factory.mktemp("miburi")
+    assert main(["data", "gestures", "--out", str(root), "--users", "2", "--reps", "1", "--size", f"{W}x{H}",
+                 "--fps", "8", "--seed", "0", "--clean", "--quiet", "--gestures", "on-the-left,on-the-right"]) == 0
+    return root
+
+
+def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, tmp_path, capsys):
+    from safetensors.torch import load_file
+
+    out = tmp_path / "e2e"
+    cfg = TSNTrainConfig(dataset=f"miburi:{generated}:train", flow="flownets", flow_weights=str(videos / "flow.safetensors"),
+                         flow_size=(W, H), out=str(out), backbone="small", input_size=32, batch=2, steps=2,
+                         end_to_end=True, flow_lr=1e-3, optimizer="adam", log_every=1, progress=False)
+    card = train(cfg)
+    assert card["flow"]["end_to_end"] and card["flow"]["weights"] == "flow.safetensors"
+    before, after = load_file(str(videos / "flow.safetensors")), load_file(str(out / "flow.safetensors"))
+    assert before.keys() == after.keys()
+    assert any(not torch.equal(before[k], after[k]) for k in before)  # gradients reached the flow network
+    assert json.loads((out / "flow.json").read_text())["model"] == "flownets"
+    log = [json.loads(line) for line in (out / "train" / "log.jsonl").read_text().splitlines()]
+    assert all(r["flow_epe"] > 0 for r in log)  # the generated set's exact flow was used
+
+    report = tmp_path / "eval.json"
+    png = tmp_path / "confusion.png"
+    rc = main(["gesture", "eval", "--dataset", f"miburi:{generated}:train", "--checkpoint", str(out),
+               "--json", str(report), "--confusion", str(png), "--snippets", "3", "--quiet"])
+    assert rc == 0
+    res = json.loads(report.read_text())
+    assert {"accuracy", "per_class", "seconds_per_video", "confusion"} <= res.keys()
+    assert 0.0 <= res["accuracy"] <= 1.0 and res["videos"] == 4 and res["seconds_per_video"] > 0
+    assert res["per_class"]["yes"] is None and res["support"]["on-the-left"] == 2
+    assert np.asarray(res["confusion"]).sum() == 4 and png.stat().st_size > 1000
+
+    capsys.readouterr()
+    rc = main(["gesture", "eval", "--dataset", f"folder:{videos / 'train'}", "--checkpoint", str(out), "--quiet"])
+    assert rc == 2 and "differ" in capsys.readouterr().err
+
+
+def test_recognizer_predicts_from_frames(videos, tmp_path):
+    from miburi.gesture.data.video import read_video
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    out = tmp_path / "fixed"
+    train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
+                         backbone="small", input_size=32, batch=2, steps=1, progress=False))
+    assert read_card(out)["flow"]["weights"] is None  # a classical method needs none
+    rec = Recognizer.from_dir(out, crops=10, snippets=4)
+    probs, seconds = rec.predict(read_video(videos / "train" / "up" / "v0.mp4", size=(2 * W, 2 * H)))
+    assert probs.shape == (2,) and abs(float(probs.sum()) - 1) < 1e-4 and seconds > 0
+    assert rec.label(probs) in ("down", "up") and rec.last_timing["flow"] > 0
+
+
+def test_unusable_splits_are_clear_errors(tmp_path):
+    with pytest.raises(MiburiError, match="no videos"):
+        check_labels(GestureDataset("miburi:X:test", ["a", "b"], []))
+    with pytest.raises(MiburiError, match="not a gesture model folder"):
+        from miburi.gesture.tsn.recognizer import Recognizer
+
+        Recognizer.from_dir(tmp_path)
+    with pytest.raises(MiburiError, match="end-to-end"):
+        TSNTrainConfig(dataset="x", flow="cache:/tmp", out="o", end_to_end=True)

@@ -1,0 +1,80 @@
+"""`miburi run` end to end: file in, JSON commands out on stdout, a JSONL file and ROS."""
+
+import json
+import queue
+import threading
+import time
+
+import pytest
+
+from live_clips import CLASSES, FLOW_SIZE, RIGHT, HorizontalMotion, render, write_video
+from miburi.cli.main import main
+from miburi.live.recognizer import save_window_model
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    clip = write_video(d / "right.mp4", render(RIGHT))
+    model = save_window_model(d / "model", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    return clip, model
+
+
+def test_run_file_to_stdout_and_jsonl(setup, tmp_path, capsys):
+    clip, model = setup
+    log = tmp_path / "cmds.jsonl"
+    rc = main(["run", "--source", str(clip), "--model", str(model), "--sink", "stdout",
+               "--sink", f"jsonl:{log}", "--stats"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert len(lines) == 1 and lines == [json.loads(x) for x in log.read_text().splitlines()]
+    msg = lines[0]
+    assert msg["gesture"] == "on-the-right" and msg["command"] == {"action": "side", "side": "right"}
+    assert {"t", "gesture", "command", "confidence", "window", "latency_ms"} <= set(msg)
+    assert 0.5 < msg["confidence"] <= 1 and msg["window"][0] < msg["window"][1] <= msg["t"]
+    assert "stats:" in err and "flow" in err and "recognise" in err and "dropped_capture=0" in err
+
+
+def test_run_with_custom_commands_and_yaml_errors(setup, tmp_path, capsys):
+    clip, model = setup
+    cmds = tmp_path / "robot.yaml"
+    cmds.write_text("on-the-right:\n  action: turn\n  degrees: -90\n")
+    assert main(["run", "--source", str(clip), "--model", str(model), "--commands", str(cmds)]) == 0
+    assert json.loads(capsys.readouterr().out)["command"] == {"action": "turn", "degrees": -90}
+    cmds.write_text("yes: {action: confirm}\non-the-right: {action: turn\nno: {action: cancel}\n")
+    assert main(["run", "--source", str(clip), "--model", str(model), "--commands", str(cmds)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"miburi: error: {cmds}:3:") and "\n" not in err
+
+
+def test_run_user_errors_are_one_line(setup, tmp_path, capsys):
+    clip, model = setup
+    assert main(["run", "--source", str(tmp_path / "missing.mp4"), "--model", str(model)]) == 2
+    assert "missing.mp4" in capsys.readouterr().err
+    assert main(["run", "--source", str(clip), "--model", str(tmp_path)]) == 2
+    assert "not a gesture model folder" in capsys.readouterr().err
+    assert main(["run", "--source", str(clip), "--model", str(model), "--sink", "udp:x"]) == 2
+    assert "expected stdout" in capsys.readouterr().err
+
+
+def test_run_publishes_on_ros(setup, ros_master, tmp_path, capsys):
+    from miburi.live.ros1 import RosChild
+
+    clip, model = setup
+    sub = RosChild("sub-string", "/miburi/command", "--node", "listener")
+    assert sub.proc.stdout.readline().strip() == "ready"
+    got: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [got.put(x) for x in sub.lines()], daemon=True).start()
+    try:
+        log = tmp_path / "c.jsonl"
+        rc = main(["run", "--source", str(clip), "--model", str(model), "--sink", "ros:/miburi/command",
+                   "--sink", f"jsonl:{log}", "--node", "miburi_test", "--latch"])
+        assert rc == 0
+        first = json.loads(got.get(timeout=15))
+        time.sleep(0.5)
+        assert got.empty()  # exactly the commands: one gesture, one message
+        assert first == json.loads(log.read_text())
+    finally:
+        sub.stop()

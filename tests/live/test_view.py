@@ -1,0 +1,79 @@
+"""`--show` (local MJPEG page, checked in headless chromium) and `--save` (annotated mp4)."""
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+import urllib.request
+
+import cv2
+import numpy as np
+import pytest
+
+from live_clips import CLASSES, FLOW_SIZE, RIGHT, HorizontalMotion, render, write_video
+from miburi.gesture.data.video import read_video
+from miburi.live.recognizer import save_window_model
+from miburi.live.ros1 import free_port
+
+
+def _get(url: str, timeout: float = 10.0) -> bytes:
+    with urllib.request.urlopen(url, timeout=timeout) as r:
+        return r.read()
+
+
+def _mjpeg_parts(url: str, n: int) -> list[np.ndarray]:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        assert r.headers["Content-Type"].startswith("multipart/x-mixed-replace")
+        out = []
+        while len(out) < n:
+            line = r.readline()
+            if line.lower().startswith(b"content-length:"):
+                r.readline()
+                data = r.read(int(line.split(b":")[1]))
+                out.append(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+        return out
+
+
+def test_show_and_save(tmp_path):
+    clip = write_video(tmp_path / "right.mp4", render(RIGHT))
+    model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    port, saved = free_port(), tmp_path / "out" / "view.mp4"
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
+                             "--realtime", "--show", str(port), "--save", str(saved)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                status = json.loads(_get(base + "status.json", 1.0))
+                if status["t"] > 0.5:
+                    break
+            except OSError:
+                pass
+            time.sleep(0.1)
+        assert b"stream.mjpg" in _get(base)
+        frame = cv2.imdecode(np.frombuffer(_get(base + "frame.jpg"), np.uint8), cv2.IMREAD_COLOR)
+        assert frame.shape[1] == 640 and frame.shape[0] % 2 == 0
+        parts = _mjpeg_parts(base + "stream.mjpg", 2)
+        assert all(p.shape == frame.shape for p in parts)
+        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+        if chromium is None:
+            pytest.skip("chromium not installed: page checked over HTTP only (apt-get install chromium)")
+        shot = tmp_path / "shot.png"
+        subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
+                        "--virtual-time-budget=2000", f"--screenshot={shot}", base],
+                       capture_output=True, timeout=60, check=True)
+        img = cv2.imread(str(shot))
+        assert img.shape[:2] == (600, 700)
+        page = img[5, 5].astype(int)  # the page background (#181818)
+        body = img[80:280, 30:330].astype(int)  # where the live frame is drawn
+        assert abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
+    finally:
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert json.loads(out.splitlines()[0])["gesture"] == "on-the-right"
+    video = read_video(saved)
+    assert video.shape[1:] == frame.shape and 50 <= len(video) <= 60

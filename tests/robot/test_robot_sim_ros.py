@@ -1,0 +1,41 @@
+"""robot-sim listening on the ROS topic that `miburi run`'s sink publishes to."""
+
+import subprocess
+import sys
+import time
+import xmlrpc.client
+
+from miburi.robot.commands import load_commands
+from miburi.robot.sinks import open_sink
+
+TOPIC = "/miburi/command"
+
+
+def _subscribed(uri: str) -> bool:
+    _c, _m, (_pubs, subs, _srvs) = xmlrpc.client.ServerProxy(uri).getSystemState("/test")
+    return any(name == TOPIC and nodes for name, nodes in subs)
+
+
+def test_dialogue_over_ros(ros_master):
+    sim = subprocess.Popen([sys.executable, "-m", "miburi", "robot-sim", "--topic", TOPIC, "--duration", "20"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sink = open_sink(f"ros:{TOPIC}", node="miburi_test", log=lambda m: None)
+    try:
+        deadline = time.monotonic() + 20
+        while not _subscribed(ros_master.uri) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        cmds = load_commands().commands
+        for seq, g in enumerate(["bring-drink", "on-the-left", "yes"]):
+            assert sink.send({"seq": seq, "gesture": g, "command": cmds[g]})
+        said = []
+        while len(said) < 3:
+            line = sim.stdout.readline()
+            assert line, sim.stderr.read()
+            said.append(line.strip())
+        assert said == ["robot: bring the drink? (left or right? yes/no)",
+                        "robot: bring the drink (on the left)? (yes/no)",
+                        "robot: executing: bring the drink (on the left)"]
+    finally:
+        sink.close()
+        sim.terminate()
+        sim.wait(10)
