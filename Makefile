@@ -32,3 +32,7 @@ test: $(STAMP) ros browser
 
 clean:
 	rm -rf out .pytest_cache
+
+# The CPU-scale flow study of docs/results.md (resumable; ~85 min on 2 shared cores)
+results-flow: $(STAMP)
+	nice -n 10 $(BIN)/python bench/results_flow.py --threads 1
