@@ -114,9 +114,19 @@ def claims(rows: dict[str, dict], col: str) -> list[str]:
         ("attention + midway: AttMidFlowNeXt32 beats FlowNeXt32", "attmidflownext32", "flownext32"),
         ("attention + midway: AttMidFlowNeXt32 beats MidFlowNeXt32", "attmidflownext32", "midflownext32"),
     ]
+    zero = epe("zero")
+
+    def learnt(k):  # 5 % better than predicting no motion: past FlowNet's initial plateau
+        return zero is None or epe(k) < 0.95 * zero
+
     for text, a_, b_ in checks:
         if epe(a_) is None or epe(b_) is None:
             out.append(f"- {text}: not measured")
+            continue
+        if not (learnt(a_) and learnt(b_)):
+            out.append(f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here {epe(a_):.2f} vs "
+                       f"{epe(b_):.2f} -> **not testable**: a network is within 5 % of zero flow ({zero:.2f}), i.e. "
+                       "still on the initial plateau where it predicts little motion")
             continue
         paper = PAPER_CHAIRS[a_] < PAPER_CHAIRS[b_]
         here = epe(a_) < epe(b_)
@@ -152,12 +162,19 @@ def plot(rows: dict[str, dict], col: str, path: Path, title: str) -> None:
     for key, r in rows.items():
         if r.get(col) is None:
             continue
+        if key == "zero":  # no runtime to place on a log axis: a reference line
+            ax.axhline(r[col], color="grey", ls="--", lw=1)
+            ax.annotate(f"zero flow {r[col]:.2f}", (0.01, r[col]), xycoords=("axes fraction", "data"), fontsize=7,
+                        xytext=(0, 3), textcoords="offset points", color="grey")
+            continue
         deep = key in MODELS
         ax.scatter(r["seconds"] * 1000, r[col], marker="o" if deep else "s", color="tab:blue" if deep else "tab:orange")
-        ax.annotate(r["method"].replace(" (width", "\n(width"), (r["seconds"] * 1000, r[col]), fontsize=7,
-                    xytext=(4, 3), textcoords="offset points")
+        order = sorted((k for k in rows if k in MODELS), key=lambda k: rows[k]["seconds"])
+        nudge = (4, 5) if not deep or order.index(key) % 2 == 0 else (4, -11)  # neighbours alternate above/below
+        ax.annotate(r["method"].split(" (width")[0], (r["seconds"] * 1000, r[col]), fontsize=7,
+                    xytext=nudge, textcoords="offset points")
     ax.set_xscale("log")
-    ax.set_xlabel("seconds per pair (ms, log scale)")
+    ax.set_xlabel("CPU time per pair (ms, log scale)")
     ax.set_ylabel(f"EPE on {col} (px)")
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
