@@ -20,6 +20,15 @@ from miburi.flow.train.data import StepBatchSampler
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*")
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """Tiny models scale poorly past one thread, and one thread stays steady on a shared machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 TINY = dict(width=0.25, batch=4, crop=(64, 96), workers=0, progress=False, log_every=1, val_limit=2)
 
 
@@ -109,7 +118,7 @@ def test_kill_minus_nine_then_resume_continues_at_the_checkpoint_step(chairs, tm
     out = tmp_path / "killed"
     argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
             "--steps", "20", "--batch", "4", "--crop", "64x96", "--workers", "0", "--log-every", "1",
-            "--ckpt-every", "3", "--out", str(out), "--quiet"]
+            "--ckpt-every", "3", "--threads", "1", "--out", str(out), "--quiet"]
     proc = subprocess.Popen([sys.executable, "-m", "miburi", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.time() + 90

@@ -141,3 +141,22 @@ def test_cli_extract_flow(tmp_path, capsys):
     (only_bad / "x").mkdir(parents=True)
     (only_bad / "x/garbage.mp4").write_bytes(b"\0" * 100)
     assert main([*args[:3], f"folder:{only_bad}", *args[4:]]) == 2
+
+
+def test_cli_extract_flow_pooled(tmp_path, capsys):
+    """--pool N: flow computed at --size, stored N times coarser in coarse-grid px, recorded in
+    the marker so a cache of another pool factor is not mixed in on resume."""
+    make_videos(tmp_path / "v")
+    base = ["gesture", "extract-flow", "--dataset", f"folder:{tmp_path / 'v'}", "--flow", "farneback",
+            "--size", "64x48", "--format", "npy", "--quiet"]
+    assert main([*base, "--out", str(tmp_path / "full")]) == 0
+    assert main([*base, "--out", str(tmp_path / "pooled"), "--pool", "4"]) == 0
+    full = read_flow_cache(tmp_path / "full/wave/a").astype(np.float32)
+    pooled = read_flow_cache(tmp_path / "pooled/wave/a")
+    assert pooled.shape == (5, 2, 12, 16)
+    want = full.reshape(5, 2, 12, 4, 16, 4).mean((3, 5)) / 4
+    assert np.abs(pooled - want).max() < 2e-2  # float16 storage
+    capsys.readouterr()
+    for other in (["--pool", "2"], []):  # resuming with another factor is refused, naming it
+        assert main([*base, "--out", str(tmp_path / "pooled"), *other]) == 2
+        assert "'pool': 4" in capsys.readouterr().err

@@ -215,3 +215,32 @@ def test_train_crops_keep_a_centred_person():
     assert lost(np.random.default_rng(0), scales=(1.0, 0.875, 0.75, 0.66), positions="tsn") > 30
     with pytest.raises(ValueError):
         multiscale_crop(x, 112, np.random.default_rng(0), positions="corners")
+
+
+def test_models_from_before_camera_compensation_are_refused(tmp_path):
+    import json
+
+    from miburi.gesture.tsn.modeldir import read_card
+
+    (tmp_path / "card.json").write_text(json.dumps({"format": "miburi-tsn/1", "classes": ["a", "b"]}))
+    with pytest.raises(MiburiError, match="camera-motion compensation"):
+        read_card(tmp_path)
+
+
+def test_small_backbone_sees_a_small_blob_anywhere():
+    """A hand's flow is a few-pixel blob. Strided 1x1 shortcuts (with zero-initialised residual
+    branches) kept 1 pixel in 64 and gave no response for ~90 % of blob positions at init, so
+    most training clips sent no gradient; the average-pooled shortcuts respond everywhere."""
+    torch.manual_seed(0)
+    net = SmallFlowNet(10).eval()
+    zero = torch.zeros(1, 10, 64, 64)
+    with torch.no_grad():
+        f0 = net(zero)
+        blobs = []
+        for y in range(8, 56, 5):
+            for x in range(8, 56, 5):
+                b = zero.clone()
+                b[:, :, y:y + 3, x:x + 3] = 6.0
+                blobs.append(b)
+        resp = (net(torch.cat(blobs)) - f0).abs().sum(dim=1)
+    assert float(resp.min()) > 0.1 * float(resp.max())

@@ -197,3 +197,23 @@ def test_unusable_splits_are_clear_errors(tmp_path):
         Recognizer.from_dir(tmp_path)
     with pytest.raises(MiburiError, match="end-to-end"):
         TSNTrainConfig(dataset="x", flow="cache:/tmp", out="o", end_to_end=True)
+
+
+def test_gt_cache_holds_the_exact_flow_at_the_cache_size(generated, tmp_path):
+    """The upper-bound cache: exact flow resized to the cache size, values in its pixels."""
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.flowcache import read_flow_cache, read_marker
+    from miburi.gesture.synth.gt import load_flow
+    from miburi.gesture.train.gtcache import main as gtcache_main
+
+    ds = parse_gesture_spec(f"miburi:{generated}")
+    out = tmp_path / "gt"
+    assert gtcache_main(["--dataset", f"miburi:{generated}", "--size", "32x32", "--out", str(out), "--quiet"]) == 0
+    clip = ds.items[0].clip_id
+    cached = read_flow_cache(out, clip)
+    full = load_flow(generated, clip, 3)
+    assert cached.shape[1:] == (2, 32, 32) and read_marker(out / clip)["method"] == "gt"
+    # mean flow is preserved by area resizing once values are scaled by the size ratio
+    scale = np.array([32 / W, 32 / H])
+    assert np.allclose(cached[2].mean(axis=(1, 2)), full.mean(axis=(0, 1)) * scale, atol=2e-2)
+    assert gtcache_main(["--dataset", f"miburi:{generated}", "--size", "32x32", "--out", str(out), "--quiet"]) == 0

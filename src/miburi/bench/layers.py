@@ -3,8 +3,9 @@
 Eager bf16 (the prepared model before compile) gives per-layer times; each layer's FLOPs and
 bytes moved (input + output + weights) place it on the roofline of the measured ceilings:
 fewer FLOPs per byte than ceiling / bandwidth is memory-bound. ``roofline_ms`` is the time the
-layer would take at whichever roof binds it. The compiled path fuses layers, so for it only the
-op-level breakdown (convs vs inductor's fused kernels) is reported.
+layer would take at whichever roof binds it; a layer far slower than that is bound by neither but
+by per-op overhead (dispatch, oneDNN primitive setup, thread fork/join), the fate of many small
+layers. The compiled path fuses layers, so for it only the op-level breakdown is reported.
 """
 
 from __future__ import annotations
@@ -130,14 +131,15 @@ def run(ctx: Context) -> dict:
         layers.append({"layer": lname, "kind": c["kind"], "ms": round(ms, 3), "share": round(ms / forward_ms, 3),
                        "gflop": round(c["flops"] / 1e9, 4), "mbytes": round(c["bytes"] / 1e6, 2),
                        "flop_per_byte": round(ai, 1), "bound": bound,
-                       "roofline_ms": round(roof_ms, 3) if roof_ms is not None else None})
+                       "roofline_ms": round(roof_ms, 3) if roof_ms is not None else None,
+                       "of_roofline": round(roof_ms / ms, 3) if roof_ms is not None and ms > 0 else None})
     layers.sort(key=lambda r: r["ms"], reverse=True)
     kinds: dict[str, float] = defaultdict(float)
     for r in layers:
         kinds[r["kind"]] += r["ms"]
     kinds["other (pad, cat, resize, sigmoid, ... outside layers)"] = forward_ms - sum(kinds.values())
     out = {"model": name, "width": width, "size": f"{w}x{h}", "precision": precision, "backend": "eager",
-           "forward_ms": round(forward_ms, 2), "profiled_runs": n, "layers": layers,
+           "forward_ms": round(forward_ms, 2), "profiled_runs": n, "n_layers": len(layers), "layers": layers,
            "by_kind": {k: round(v, 2) for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])},
            "roofline_total_ms": round(sum(r["roofline_ms"] or 0 for r in layers), 2), "ops_eager": _top_ops(events, n)}
     if any(b == "compile" for _, b in cfg.configs):
@@ -150,18 +152,23 @@ def run(ctx: Context) -> dict:
     return out
 
 
+def _num(v, spec: str) -> str:
+    return "–" if v is None else format(v, spec)
+
+
 def markdown(r: dict, ctx: Context) -> str:
     from .env import header
 
     lines = [f"{r['model']}@{r['width']:g} at {r['size']}, {r['precision']} eager: {r['forward_ms']:.1f} ms per forward "
-             f"under the profiler; the roofline of its layers sums to {r['roofline_total_ms']:.1f} ms.", "",
+             f"under the profiler, {r['n_layers']} layers; at the roofline (each layer at whichever of the measured "
+             f"ceiling or copy bandwidth binds it) they would take {r['roofline_total_ms']:.1f} ms.", "",
              "| time by kind | ms | share |", "|---|---:|---:|"]
     lines += [f"| {k} | {v:.2f} | {v / r['forward_ms']:.0%} |" for k, v in r["by_kind"].items()]
-    lines += ["", "| layer (top 12) | kind | ms | share | GFLOP | MB moved | FLOP/byte | bound | roofline ms |",
-              "|---|---|---:|---:|---:|---:|---:|---|---:|"]
+    lines += ["", "| layer (top 12) | kind | ms | share | GFLOP | MB moved | FLOP/byte | bound | roofline ms | at roofline |",
+              "|---|---|---:|---:|---:|---:|---:|---|---:|---:|"]
     for x in r["layers"][:12]:
         lines.append(f"| {x['layer']} | {x['kind']} | {x['ms']:.2f} | {x['share']:.0%} | {x['gflop']:.3f} | {x['mbytes']:.1f} "
-                     f"| {x['flop_per_byte']:.0f} | {x['bound'] or '–'} | {x['roofline_ms'] if x['roofline_ms'] is not None else '–'} |")
+                     f"| {x['flop_per_byte']:.0f} | {x['bound'] or '–'} | {_num(x['roofline_ms'], '.3f')} | {_num(x['of_roofline'], '.0%')} |")
     for key, label in (("ops_eager", "eager"), ("ops_compile", "compiled")):
         if key in r:
             lines += ["", f"| top ops, {label} | self ms | share |", "|---|---:|---:|"]

@@ -25,6 +25,8 @@ def register(sub) -> None:
     p.add_argument("--weights", help="safetensors weights for a network")
     p.add_argument("--width", type=positive_float, help="network channel width (default: from the weights' card)")
     p.add_argument("--size", default="340x256", help="frame size WxH the flow is computed at (default 340x256, TSN's)")
+    p.add_argument("--pool", type=int, default=1, metavar="N",
+                   help="average-pool the flow field by N after computing it at --size (default 1)")
     p.add_argument("--out", required=True, help="cache folder")
     p.add_argument("--format", choices=("jpg", "npy"), default="jpg",
                    help="jpg: TSN's 8-bit images (±20 px); npy: float16 arrays (default jpg)")
@@ -46,10 +48,11 @@ def cmd_extract_flow(args) -> int:
     if args.limit is not None and args.limit < 1:
         raise MiburiError(f"--limit must be >= 1, got {args.limit}")
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
-    method = load_method(args.flow, weights=args.weights, width=args.width)
+    method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool)
     name = getattr(method, "model_name", None) or args.flow.lower()
     # what makes two caches differ beyond the method's name: resuming must not mix them
     tags = {"net_width": getattr(method, "width", None), "weights": Path(args.weights).name if args.weights else None}
+    tags["pool"] = args.pool if args.pool > 1 else None  # None = 1, as caches from before --pool read
     t0 = time.perf_counter()
     s = extract_dataset(dataset, method, args.out, method_name=name, size=size, fmt=args.format,
                         batch=args.batch, device=args.device, tags=tags, progress=not args.quiet)

@@ -34,6 +34,8 @@ _TRAIN_FLAGS = [
     ("--flow-weights", "flow_weights", dict(metavar="F", help="flow network weights (safetensors + card)")),
     ("--flow-size", "flow_size", dict(metavar="WxH", help="frame size for on-the-fly flow "
                                                           "(default 340x256 for bninception, 170x128 for small)")),
+    ("--flow-pool", "flow_pool", dict(type=_positive_int, metavar="N", help="average-pool on-the-fly flow by N "
+                                                                             "(a cache records its own; default 1)")),
     ("--backbone", "backbone", dict(choices=["bninception", "small"], help="TSN backbone (default small)")),
     ("--segments", "segments", dict(type=_positive_int, help="K segments per video in training (default 3)")),
     ("--input-size", "input_size", dict(type=_positive_int, help="crop side (default 224 bninception, 112 small)")),

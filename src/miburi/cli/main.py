@@ -15,7 +15,7 @@ from miburi.errors import MiburiError
 
 # group -> (help, modules that add subcommands to it). A group of None adds top-level commands.
 COMMANDS: dict[str | None, tuple[str, list[str]]] = {
-    "flow": ("optical flow: models, inference, evaluation, training", ["miburi.cli.flow", "miburi.cli.flow_train"]),
+    "flow": ("optical flow: models, inference, evaluation, training", ["miburi.cli.flow", "miburi.cli.flow_train", "miburi.cli.flow_demo"]),
     "data": ("generate and convert data sets", ["miburi.cli.data_chairs", "miburi.cli.data_gestures"]),
     "gesture": (
         "gesture recognition: flow extraction, TSN, baselines",
@@ -23,7 +23,7 @@ COMMANDS: dict[str | None, tuple[str, list[str]]] = {
     ),
     None: (
         "",
-        ["miburi.cli.toplevel", "miburi.cli.record", "miburi.cli.run", "miburi.cli.robot_sim", "miburi.cli.bench", "miburi.cli.export"],
+        ["miburi.cli.demo", "miburi.cli.record", "miburi.cli.run", "miburi.cli.robot_sim", "miburi.cli.bench", "miburi.cli.export"],
     ),
 }
 

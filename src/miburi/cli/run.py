@@ -85,7 +85,9 @@ def _flow(args, recognizer):
     return recognizer.flow if recognizer.flow is not None else load_method("dis-fast")
 
 
-def cmd_run(args) -> int:
+def cmd_run(args, *, extra_sinks=(), stats=None) -> int:
+    """`extra_sinks`: more command sinks (objects with send/close) beside --sink's, e.g. the
+    demo's in-process robot; `stats`: a Stats to fill, for callers that report it."""
     import torch
 
     from miburi.live.decisions import DecisionConfig, Spotter
@@ -102,7 +104,7 @@ def cmd_run(args) -> int:
             raise MiburiError(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name)}")
     if args.threads:
         torch.set_num_threads(args.threads)
-    stats = Stats(on_event=_log)
+    stats = stats if stats is not None else Stats(on_event=_log)
     commands = load_commands(args.commands)
     recognizer = load_recognizer(_model_dir(args.model))
     flow = _flow(args, recognizer)
@@ -116,9 +118,10 @@ def cmd_run(args) -> int:
     sinks: list = []
     closers: list = []
     try:
-        for spec in args.sink or ["stdout"]:
+        for spec in args.sink or ([] if extra_sinks else ["stdout"]):
             sinks.append(open_sink(spec, node=args.node, latch=args.latch, queue_size=args.queue_size,
                                    log=_log, stats=stats))
+        sinks += list(extra_sinks)
         stream = open_source(args.source, realtime=args.realtime, timeout=args.timeout, fps=args.fps, stats=stats)
         seq = [0]
         view = _views(args, recognizer, stats, stream, closers)

@@ -15,12 +15,16 @@ def list_methods() -> list[str]:
     return list_models() + classical.list_classical()
 
 
-def load_method(name: str | None = None, *, weights: str | None = None, width: float | None = None) -> nn.Module:
-    """Resolve `name` (+ weights) to a ready module in eval mode.
+def load_method(name: str | None = None, *, weights: str | None = None, width: float | None = None,
+                pool: int = 1) -> nn.Module:
+    """Resolve `name` (+ weights) to a ready module in eval mode; `pool` > 1 average-pools its
+    output field by that factor (`miburi.flow.pooled`).
 
     With only `weights`, the model card beside them names the network and width; a name or
     width that contradicts the card is an error rather than a silent mismatch.
     """
+    if int(pool) < 1:
+        raise MiburiError(f"flow pool factor must be >= 1, got {pool}")
     card = read_card(weights) if weights else {}
     if name is None:
         name = card.get("model")
@@ -32,7 +36,7 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     if key in classical.list_classical():
         if weights:
             raise MiburiError(f"classical method {name!r} takes no weights (got {weights})")
-        return classical.create_classical(key).eval()
+        return _pooled(classical.create_classical(key).eval(), pool)
     if card.get("model") and card["model"] != key:
         raise MiburiError(f"{weights}: weights are for {card['model']!r}, not {name!r}")
     card_width = card.get("width")
@@ -46,7 +50,15 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     if weights:
         load_into(model, weights)
     model.card = card
-    return model.eval()
+    return _pooled(model.eval(), pool)
+
+
+def _pooled(method: nn.Module, pool: int) -> nn.Module:
+    if int(pool) == 1:
+        return method
+    from .pooled import PooledFlow
+
+    return PooledFlow(method, int(pool)).eval()
 
 
 def image_tensor(image):

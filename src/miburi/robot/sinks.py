@@ -74,6 +74,27 @@ class JsonlSink:
         self.fh.close()
 
 
+class DispatcherSink:
+    """Hands each command straight to an in-process robot (`Dispatcher`), no middleware: what
+    `miburi demo` does, and a way to test a dispatcher subclass against the live pipeline."""
+
+    name = "robot-sim"
+
+    def __init__(self, dispatcher, *, say: Callable[[str, dict], None] | None = None) -> None:
+        self.dispatcher, self.say = dispatcher, say
+        self.messages: list[dict[str, Any]] = []
+
+    def send(self, message: dict[str, Any]) -> bool:
+        self.messages.append(message)
+        for sentence in self.dispatcher.handle(message):
+            if self.say is not None:
+                self.say(sentence, message)
+        return True
+
+    def close(self) -> None:
+        pass
+
+
 def open_sink(spec: str, *, node: str = "miburi", latch: bool = False, queue_size: int = 10,
               log: Callable[[str], None] | None = None, stats=None) -> Sink:
     if spec in ("stdout", "-"):

@@ -30,6 +30,7 @@ class ClipSpec:
     size: tuple[int, int] = (640, 480)
     fps: float = 30.0
     clean: bool = False
+    negative: str | None = None  # force this kind of `none` clip (default: drawn from the seed)
 
     @property
     def clip(self) -> ClipId:
@@ -46,6 +47,10 @@ class ClipScene:
         person = person_for_user(spec.seed, spec.user)
         dims = BodyDims.of(person, H)
         negative = str(motion.choice(NEGATIVE_KINDS)) if spec.gesture == "none" else None
+        if negative is not None and spec.negative is not None:  # drawn anyway: the rng stream stays put
+            if spec.negative not in NEGATIVE_KINDS:
+                raise ValueError(f"negative must be one of {NEGATIVE_KINDS}, got {spec.negative!r}")
+            negative = spec.negative
         act = choreograph(spec.gesture, dims, person, motion, negative=negative)
         self.act = act
         T = max(2, int(round(act.duration * spec.fps)))

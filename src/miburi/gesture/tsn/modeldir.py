@@ -100,10 +100,11 @@ def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
     d = Path(path)
     card = card or read_card(d)
     flow = card["flow"]
+    pool = int(flow.get("pool") or 1)
     if flow.get("weights"):
-        return load_method(flow["method"], weights=str(d / flow["weights"]))
+        return load_method(flow["method"], weights=str(d / flow["weights"]), pool=pool)
     check_deployable(d, card)  # never an untrained network in place of the trained one
-    return load_method(flow["method"])
+    return load_method(flow["method"], pool=pool)
 
 
 def check_deployable(path: str | Path, card: dict) -> None:

@@ -4,6 +4,11 @@ Why this shape: plain 3x3 convolutions run at full speed through oneDNN (and AMX
 CPU, where depthwise convolutions (MobileNet) are memory-bound and gain little; one residual
 block per stage at widths 32-256 keeps 25 snippets at 112 px near 2 GMAC per video, ~25x less
 than BN-Inception at 224 px. BN after every conv keeps TSN's partial-BN scheme meaningful.
+
+Downsampling shortcuts average-pool before their 1x1 conv (ResNet-D), never a strided 1x1
+conv: a gesture's flow is a few-pixel blob (a hand), and three stride-2 1x1 shortcuts keep
+1 pixel in 64, so with the residual branches zero-initialised ~90 % of blob positions gave the
+pooled features no response at all and training barely moved (docs/notes/gesture_accuracy.md).
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ class BasicBlock(nn.Module):
         self.bn2 = nn.BatchNorm2d(cout)
         self.down = None
         if stride != 1 or cin != cout:
-            self.down = nn.Sequential(nn.Conv2d(cin, cout, 1, stride=stride, bias=False), nn.BatchNorm2d(cout))
+            pool = [nn.AvgPool2d(stride, stride=stride, ceil_mode=True, count_include_pad=False)] if stride != 1 else []
+            self.down = nn.Sequential(*pool, nn.Conv2d(cin, cout, 1, bias=False), nn.BatchNorm2d(cout))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         y = torch.relu(self.bn1(self.conv1(x)))

@@ -1,4 +1,4 @@
-"""`miburi demo`: the README's first command."""
+"""`miburi flow demo`: flow networks vs classical methods on a generated pair with exact ground truth."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="run the main job on its embedded default")
-    p.add_argument("--out", default="out/demo", help="folder for the pictures (default out/demo)")
+    p = sub.add_parser("demo", help="flow of every kind on a generated pair with exact ground truth")
+    p.add_argument("--out", default="out/flow_demo", help="folder for the pictures (default out/flow_demo)")
     p.add_argument("--seed", type=int, default=2024)
     p.add_argument("--size", default="512x384", help="WxH of the generated pair")
     p.set_defaults(func=cmd_demo)
