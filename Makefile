@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test install bench results-flow clean ros browser
+.PHONY: demo test install bench results-flow results-gesture clean ros browser
 
 install: $(STAMP)
 
@@ -36,3 +36,6 @@ clean:
 # The CPU-scale flow study of docs/results.md (resumable; ~85 min on 2 shared cores)
 results-flow: $(STAMP)
 	nice -n 10 $(BIN)/python bench/results_flow.py --threads 1
+
+results-gesture: $(STAMP)
+	nice -n 10 $(BIN)/python bench/results_gesture.py

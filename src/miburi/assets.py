@@ -21,3 +21,15 @@ def shipped_flow_weights() -> Path | None:
         return None
     found = sorted((root / "flow").glob("*.safetensors"))
     return found[0] if found else None
+
+
+def shipped_gesture_model() -> Path | None:
+    """The shipped gesture model folder (models/gesture, a TSN card.json or a window model)."""
+    root = models_dir()
+    if root is None:
+        return None
+    for name in ("gesture", "tsn"):
+        d = root / name
+        if (d / "card.json").is_file() or (d / "recognizer.json").is_file():
+            return d
+    return None

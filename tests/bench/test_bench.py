@@ -1,6 +1,5 @@
 """`miburi bench` end to end at toy settings: every installed section reports its keys."""
 
-import importlib.util
 import json
 
 import pytest
@@ -19,7 +18,8 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
     acc = tmp_path / "acc.json"
     acc.write_text(json.dumps({"metric": "EPE (px)", "values": {"flownets@0.25": 3.1, "dis-ultrafast": 4.0}}))
     out, md, png = tmp_path / "b.json", tmp_path / "b.md", tmp_path / "p.png"
-    argv = TINY + ["--json", str(out), "--md", str(md), "--accuracy", str(acc), "--plot", str(png)]
+    argv = TINY + ["--json", str(out), "--md", str(md), "--accuracy", str(acc), "--plot", str(png),
+                   "--sections", "ceilings,flow,classical,training,profile"]  # recognition, live: tests below
     assert main(argv) == 0
     doc = json.loads(out.read_text())
     assert {"fp32_gflops", "bf16_gflops", "copy_gbps"} <= set(doc["ceilings"])
@@ -31,8 +31,7 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
     assert doc["classical"][0]["method"] == "dis-ultrafast"
     assert doc["training"]["pairs_per_s"] > 0
     assert doc["profile"]["layers"] and doc["profile"]["forward_ms"] > 0
-    for key in ("recognition", "live"):  # present exactly when their code exists
-        assert (key in doc) == (importlib.util.find_spec(f"miburi.bench.{key}") is not None)
+    assert "recognition" not in doc and "live" not in doc  # not selected (their own tests are below)
     assert {p["method"] for p in doc["speed_accuracy"]["points"]} == {"flownets@0.25", "dis-ultrafast"}
     assert png.stat().st_size > 0
     text = md.read_text()
@@ -60,3 +59,95 @@ def test_measure_stops_slow_rows_after_min_repeats():
 
     r = measure(lambda: time.sleep(0.02), warmup=0, repeats=50, max_seconds=0.01, min_repeats=3)
     assert r["repeats"] == 3 and r["ms_median"] >= 20 and r["ms_p95"] >= r["ms_median"]
+
+
+def _section_ctx(monkeypatch, tmp_path, **overrides):
+    """A quick-config Context at toy sizes, with no shipped model (an untrained TSN is timed)."""
+    from miburi.bench import recognition
+    from miburi.bench.env import environment
+
+    monkeypatch.setenv("MIBURI_MODELS", str(tmp_path / "no-models"))
+    monkeypatch.setattr(recognition, "CLIP_SIZE", (160, 120))
+    monkeypatch.setattr(recognition, "CLIP_FRAMES", 30)
+    monkeypatch.setattr(recognition, "FLOW_SIZE", (80, 60))
+    monkeypatch.setattr(recognition, "INPUT_SIZE", 32)
+    monkeypatch.setattr(recognition, "SNIPPETS", 3)
+    base = {"deployed": ("flownets", 0.25), "classical": ["dis-fast", "tvl1"], "repeats": 2, "warmup": 1,
+            "max_seconds": 1.0}
+    cfg = sec.BenchConfig.quick_config(**{**base, **overrides})
+    return sec.Context(config=cfg, env=environment(), log=lambda msg: None)
+
+
+def _positive(*values):
+    import math
+
+    return all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in values)
+
+
+def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatch, tmp_path):
+    from miburi.bench import recognition
+
+    ctx = _section_ctx(monkeypatch, tmp_path, quick=False, models=[])
+    rows = recognition.run(ctx)
+    assert [r["pipeline"] for r in rows] == ["tsn/dis-fast", "tsn/flownets@0.25", "tsn/tvl1"]
+    for r in rows:
+        assert "error" not in r, r
+        assert {"pipeline", "seconds_per_clip", "flow_s", "tsn_s", "resize_s", "flow_size", "pool", "frames",
+                "runs", "tsn", "speedup_vs_tvl1"} <= set(r), r
+        assert _positive(r["seconds_per_clip"], r["flow_s"], r["tsn_s"], r["runs"], r["speedup_vs_tvl1"])
+        assert r["resize_s"] >= 0 and r["frames"] == 30 and r["clip"] == "160x120"
+        assert (r["tsn"], r["flow_size"], r["pool"]) == ("untrained", "80x60", 2)
+    assert rows[-1]["runs"] == 1 and rows[-1]["speedup_vs_tvl1"] == 1.0  # TV-L1: one run, the baseline
+    assert rows[1]["flow_weights"] == "untrained" and rows[0]["flow_weights"] is None
+    text = recognition.markdown(rows, ctx)
+    assert "| tsn/dis-fast | untrained |" in text and "TV-L1" in text and "load " in text
+
+
+def test_recognition_quick_skips_tvl1_and_says_so(monkeypatch, tmp_path):
+    from miburi.bench import recognition
+
+    ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium", "tvl1"], models=[("flownets", 1.0)])
+    methods, notes = recognition.plan(ctx.config)
+    assert methods == [("dis-medium", None), ("flownets", 0.25)]  # quick: the deployed network only
+    assert any("tvl1 skipped in quick mode" in n for n in notes) and any("dis-fast not timed" in n for n in notes)
+    clip = recognition.bench_clip()
+    assert clip.shape == (30, 120, 160, 3) and clip.dtype.name == "uint8"
+    rows = recognition.run(ctx)
+    assert [r["pipeline"] for r in rows] == ["tsn/dis-medium", "tsn/flownets@0.25"]
+    assert all("speedup_vs_tvl1" not in r for r in rows)
+    text = recognition.markdown(rows, ctx)
+    assert "skipped in quick mode" in text and "no speed ratio" in text
+
+
+def test_live_streams_a_scene_through_miburi_run(monkeypatch, tmp_path):
+    from miburi.bench import live
+
+    monkeypatch.setattr(live, "SIZE", (160, 120))
+    ctx = _section_ctx(monkeypatch, tmp_path)
+    r = live.run(ctx)
+    assert {"fps", "latency_ms_p50", "latency_ms_p95", "cpu_cores_used", "frames", "seconds", "commands",
+            "stage_ms", "model"} <= set(r)
+    assert r["model"] == "untrained" and r["script"] == live.QUICK_SCRIPT and r["size"] == "160x120"
+    assert r["frames"] > 10 and _positive(r["fps"], r["seconds"], r["cpu_cores_used"], r["cpu_share_of_all"])
+    assert r["stage_ms"]["flow"] > 0 and r["stage_ms"]["decode"] > 0
+    if r["commands"]:
+        assert _positive(r["latency_ms_p50"], r["latency_ms_p95"]) and r["latency_ms_p95"] >= r["latency_ms_p50"]
+    else:
+        assert r["latency_ms_p50"] is None and r["latency_ms_p95"] is None
+    text = live.markdown(r, ctx)
+    assert "fps (sustained)" in text and "load " in text and ("not measured" in text) == (not r["commands"])
+
+
+def test_recognition_uses_the_shipped_tsn_for_every_flow(monkeypatch, tmp_path):
+    from miburi.bench import recognition
+    from miburi.gesture.tsn.model import TSN
+    from miburi.gesture.tsn.modeldir import save_model_dir
+
+    ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium"])
+    card = {**recognition.untrained_card("dis-medium"), "flow": {"method": "dis-medium", "size": [64, 48], "pool": 1}}
+    save_model_dir(tmp_path / "models" / "gesture", TSN(len(card["classes"]), backbone="small"), card)
+    monkeypatch.setenv("MIBURI_MODELS", str(tmp_path / "models"))
+    rows = recognition.run(ctx)
+    assert [(r["pipeline"], r["tsn"], r["flow_weights"], r["flow_size"], r["pool"]) for r in rows] == [
+        ("tsn/dis-medium", "shipped", None, "64x48", 1), ("tsn/flownets@0.25", "shipped", "untrained", "64x48", 1)]
+    assert "TSN untrained" not in recognition.markdown(rows, ctx)

@@ -33,13 +33,6 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_demo)
 
 
-def _shipped_model():
-    from miburi.assets import models_dir
-
-    root = models_dir()
-    return root / "gesture" if root is not None and (root / "gesture" / "card.json").is_file() else None
-
-
 def _say(text: str) -> None:
     print(text, flush=True)
 
@@ -54,7 +47,9 @@ def cmd_demo(args) -> int:
     from miburi.robot.dispatcher import Dispatcher
     from miburi.robot.sinks import DispatcherSink
 
-    if args.model is None and _shipped_model() is None:
+    from miburi.assets import shipped_gesture_model
+
+    if args.model is None and shipped_gesture_model() is None:
         from miburi.cli.flow_demo import cmd_demo as flow_demo
 
         print("no shipped gesture model (models/gesture); showing the flow demo instead", file=sys.stderr)

@@ -78,7 +78,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("eval", help="accuracy, confusion and recognition runtime of a model folder")
     p.add_argument("--dataset", required=True, help=f"test split: {SPEC_HELP}")
-    p.add_argument("--checkpoint", required=True, metavar="DIR", help="model folder from `miburi gesture train`")
+    p.add_argument("--checkpoint", metavar="DIR", help="model folder from `miburi gesture train` (default: the shipped one)")
     p.add_argument("--json", metavar="F", help="write the metrics here")
     p.add_argument("--confusion", metavar="F.png", help="write the confusion matrix image here")
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
@@ -123,6 +123,12 @@ def cmd_eval(args) -> int:
     from miburi.gesture.tsn.recognizer import Recognizer
     from miburi.utils.atomic import atomic_write_text
 
+    if args.checkpoint is None:
+        from miburi.assets import shipped_gesture_model
+
+        args.checkpoint = shipped_gesture_model()
+        if args.checkpoint is None:
+            raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
     rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
                               precision=args.precision)
     dataset = parse_gesture_spec(args.dataset).head(args.limit)

@@ -64,15 +64,12 @@ def _log(msg: str) -> None:
 
 
 def _model_dir(arg: str | None) -> str:
-    if arg:
-        return arg
-    from miburi.assets import models_dir
+    from miburi.assets import shipped_gesture_model
 
-    root = models_dir()
-    for name in ("gesture", "tsn"):
-        if root is not None and (root / name).is_dir():
-            return str(root / name)
-    raise MiburiError("no gesture model: pass --model DIR (from `miburi gesture train`, or an exported window model)")
+    found = arg or shipped_gesture_model()
+    if found is None:
+        raise MiburiError("no gesture model: pass --model DIR (from `miburi gesture train`, or an exported window model)")
+    return str(found)
 
 
 def _flow(args, recognizer):

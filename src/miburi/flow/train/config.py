@@ -10,8 +10,8 @@ from pathlib import Path
 import torch
 
 from miburi.errors import MiburiError
+from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve_precision  # noqa: F401
 
-PRECISIONS = ("auto", "bf16", "fp32", "16-mixed")
 # settings that decide the data order or the optimisation: a resumed run may not change them
 FIXED_ON_RESUME = ("model", "width", "dataset", "batch", "crop", "lr", "weight_decay", "schedule", "augment", "seed")
 
@@ -67,40 +67,6 @@ def parse_crop(text: str) -> tuple[int, int]:
     if h < 32 or w < 32:
         raise MiburiError(f"--crop must be at least 32x32, got {text}")
     return h, w
-
-
-def cpu_has_bf16() -> bool:
-    """AMX or AVX512-BF16: CPU autocast to bf16 then runs ~3x faster than fp32 convolutions."""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("flags"):
-                    flags = set(line.split(":", 1)[1].split())
-                    return bool(flags & {"amx_bf16", "avx512_bf16"})
-    except OSError:
-        pass
-    return False
-
-
-def resolve_precision(name: str, *, accelerator: str) -> str:
-    """`auto|bf16|fp32|16-mixed` -> a Lightning precision string for this machine."""
-    if name not in PRECISIONS:
-        raise MiburiError(f"--precision must be one of {', '.join(PRECISIONS)}, got {name!r}")
-    if name == "fp32":
-        return "32-true"
-    if name == "bf16":
-        return "bf16-mixed"
-    if name == "16-mixed":
-        if accelerator == "cpu":
-            raise MiburiError("--precision 16-mixed needs a GPU; use bf16 or fp32 on a CPU")
-        return "16-mixed"
-    if accelerator == "gpu":
-        return "bf16-mixed" if torch.cuda.is_bf16_supported() else "32-true"
-    return "bf16-mixed" if cpu_has_bf16() else "32-true"
-
-
-def accelerator() -> str:
-    return "gpu" if torch.cuda.is_available() else "cpu"
 
 
 def default_workers() -> int:

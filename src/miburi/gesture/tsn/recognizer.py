@@ -24,7 +24,7 @@ from .transforms import test_transform
 
 
 def _bf16(precision: str, device: torch.device) -> bool:
-    from miburi.flow.train.config import resolve_precision
+    from miburi.flow.precision import resolve_precision
 
     accel = "gpu" if device.type == "cuda" else "cpu"
     return resolve_precision(precision, accelerator=accel).startswith("bf16")

@@ -1,0 +1,221 @@
+"""Table IV at CPU scale: TSN over each flow method and the iDT baseline on the generated MIBURI
+set (paper's split: reps 1-3 train, rep 4 tests), plus a second set of unseen people; writes
+docs/results.md's gesture section, docs/results_gesture.{md,csv} and docs/img/gesture_speed_accuracy.png.
+
+Every stage resumes (flow caches skip finished clips, TSN runs continue their checkpoint,
+evaluations are cached), so an interrupted run picks up where it stopped. Rows whose inputs are
+missing (e.g. a flow network not trained yet) are listed as not run, never invented. Usage:
+    nice -n 10 .venv/bin/python bench/results_gesture.py [--rows dis-medium,flownets,...] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as dt
+import io
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- gesture-results:begin -->", "<!-- gesture-results:end -->"
+# Table IV of the paper (MIBURI accuracy %, runtime s on a TITAN X)
+PAPER = {"idt": (86.8, None), "tvl1": (93.3, 11.1), "flownets": (90.0, None), "flownext32": (91.7, None),
+         "attflownext32": (93.3, 4.1), "midflownext32": (92.5, None), "attmidflownext32": (94.2, None)}
+NETWORKS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
+LABEL = {"idt": "iDT + FV + SVM", "tvl1": "TSN / TV-L1", "dis-medium": "TSN / DIS-medium", "dis-fast": "TSN / DIS-fast",
+         "flownets": "TSN / FlowNetS", "flownext32": "TSN / FlowNeXt32", "attflownext32": "TSN / AttFlowNeXt32",
+         "midflownext32": "TSN / MidFlowNeXt32", "attmidflownext32": "TSN / AttMidFlowNeXt32"}
+DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt"]
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", default="data/miburi_v2_320", help="generated MIBURI set (train/test by repetition)")
+    p.add_argument("--unseen", default="data/miburi_v2_320_seed1", help="a set of other people (another --seed)")
+    p.add_argument("--runs", default="runs/results_gesture")
+    p.add_argument("--docs", default="docs")
+    p.add_argument("--rows", default=",".join(DEFAULT_ROWS))
+    p.add_argument("--flow-runs", default="runs/flow_long", help="flow study checkpoints: DIR/<net>/model.safetensors")
+    p.add_argument("--size", default="320x240", help="frame size the flow is computed at")
+    p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
+    p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
+    p.add_argument("--epochs", type=float, default=80)
+    p.add_argument("--idt-size", default="160x120")
+    p.add_argument("--idt-gmm", type=int, default=64)
+    p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
+    p.add_argument("--report-only", action="store_true", help="only rewrite the docs from cached results")
+    return p.parse_args(argv)
+
+
+def miburi(*args: str, log: Path) -> None:
+    cmd = [sys.executable, "-m", "miburi", *args]
+    print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "a") as fh:
+        proc = subprocess.run(cmd, cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)
+    if proc.returncode:
+        tail = log.read_text().strip().splitlines()[-1:]
+        raise RuntimeError(f"{' '.join(args[:2])} failed ({proc.returncode}): {' '.join(tail)}")
+
+
+def flow_args(row: str, a) -> list[str] | None:
+    """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
+    if row == "tvl1":
+        return ["--flow", "tvl1", "--size", a.tvl1_size]
+    if row in NETWORKS:
+        weights = REPO / a.flow_runs / row / "model.safetensors"
+        if not weights.exists():
+            return None
+        return ["--flow", row, "--weights", str(weights), "--size", a.size, "--pool", str(a.pool)]
+    return ["--flow", row, "--size", a.size, "--pool", str(a.pool)]
+
+
+def tsn_row(row: str, a, runs: Path) -> dict | None:
+    fa = flow_args(row, a)
+    if fa is None:
+        return None
+    cache, model = runs / "cache" / row, runs / "tsn" / row
+    t0 = time.time()
+    miburi("gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy",
+           "--out", str(cache), "--quiet", log=runs / f"{row}.log")
+    weights = fa[fa.index("--weights") + 1] if "--weights" in fa else None
+    if not (model / "card.json").exists():  # a killed run continues from its checkpoint
+        resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
+        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", f"cache:{cache}",
+               *(["--flow-weights", weights] if weights else []), "--backbone", "small", "--optimizer", "adam", "--epochs", str(a.epochs),
+               "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    return {"row": row, "model": str(model), "build_s": time.time() - t0, **evaluate(model, a, runs, row)}
+
+
+def evaluate(model: Path, a, runs: Path, row: str) -> dict:
+    out = {}
+    for name, spec in (("test", f"miburi:{a.data}:test"), ("unseen", f"miburi:{a.unseen}:all")):
+        res = runs / "eval" / f"{row}.{name}.json"
+        if not res.exists():
+            miburi("gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", str(res),
+                   "--confusion", str(runs / "eval" / f"{row}.{name}.png"), "--quiet", log=runs / f"{row}.log")
+        r = json.loads(res.read_text())
+        out[name] = {"accuracy": r["accuracy"], "seconds_per_video": r["seconds_per_video"], "videos": r["videos"],
+                     "breakdown": r.get("seconds_breakdown")}
+    return out
+
+
+def idt_row(a, runs: Path) -> dict:
+    out = runs / "idt"
+    res = out / "results.json"
+    if not res.exists():
+        miburi("gesture", "idt", "--train", f"miburi:{a.data}:train", "--test", f"miburi:{a.data}:test",
+               "--size", a.idt_size, "--gmm-k", str(a.idt_gmm), "--out", str(out), "--quiet", log=runs / "idt.log")
+    r = json.loads(res.read_text())
+    unseen = out / "unseen.json"
+    if not unseen.exists():
+        miburi("gesture", "idt", "--model", str(out), "--test", f"miburi:{a.unseen}:all", "--json", str(unseen),
+               "--quiet", log=runs / "idt.log")
+    u = json.loads(unseen.read_text())
+    pick = lambda d: {"accuracy": d["accuracy"], "seconds_per_video": d.get("seconds_per_video"),  # noqa: E731
+                      "videos": d.get("videos")}
+    return {"row": "idt", "model": str(out), "test": pick(r.get("test", r)), "unseen": pick(u.get("test", u))}
+
+
+def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
+    lines = ["| method | accuracy, rep-4 test (%) | accuracy, unseen people (%) | s per video (CPU) | paper: acc % / s (TITAN X) |",
+             "|---|---:|---:|---:|---|"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["method", "test_accuracy", "unseen_accuracy", "seconds_per_video", "paper_accuracy", "paper_seconds"])
+    for r in rows:
+        pa, ps = PAPER.get(r["row"], (None, None))
+        paper = "–" if pa is None else f"{pa:.1f}" + (f" / {ps:.1f}" if ps else "")
+        sec = r["test"]["seconds_per_video"]
+        lines.append(f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} "
+                     f"| {sec:.2f} | {paper} |" if sec is not None else
+                     f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} | – | {paper} |")
+        w.writerow([LABEL[r["row"]], r["test"]["accuracy"], r["unseen"]["accuracy"], sec, pa, ps])
+    for m in missing:
+        lines.append(f"| {LABEL[m]} | not run yet | | | {PAPER.get(m, ('–',))[0]} |")
+    return "\n".join(lines), buf.getvalue()
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for r in rows:
+        sec = r["test"]["seconds_per_video"]
+        if sec is None:
+            continue
+        ax.scatter(sec, 100 * r["unseen"]["accuracy"], s=40)
+        ax.annotate(LABEL[r["row"]], (sec, 100 * r["unseen"]["accuracy"]), fontsize=8, xytext=(4, 3),
+                    textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_xlabel("seconds per video on this CPU (flow + TSN, log)")
+    ax.set_ylabel("accuracy on unseen people (%)")
+    ax.set_title("Gesture recognition: speed vs accuracy")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
+    docs = REPO / a.docs
+    md, csv_text = table(rows, missing)
+    (docs / "results_gesture.csv").write_text(csv_text)
+    plot(rows, docs / "img" / "gesture_speed_accuracy.png")
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
+    body = "\n".join([
+        BEGIN, "",
+        f"Produced by `make results-gesture` (`bench/results_gesture.py`) on {cpu}, {os.cpu_count()} cores, "
+        f"{dt.date.today().isoformat()}; this invocation ran {elapsed / 60:.0f} min (stages resume, so a full "
+        "run's time is the sum over sessions). Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
+        + a.unseen + "` (other people, another generator seed). TSN: small backbone, K=3, 112 px, "
+        f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; flow computed at {a.size} and pooled by "
+        f"{a.pool} (TV-L1 at {a.tvl1_size}: it costs ~0.4 s per pair here); iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
+        "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
+        md, "", "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
+    (docs / "results_gesture.md").write_text(body + "\n")
+    results = docs / "results.md"
+    text = results.read_text() if results.exists() else "# Results\n"
+    if BEGIN in text:
+        text = text[:text.index(BEGIN)] + body + text[text.index(END) + len(END):]
+    else:
+        text = text.rstrip() + "\n\n## Gesture recognition (Table IV at CPU scale)\n\n" + body + "\n"
+    results.write_text(text)
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    if a.threads:  # inherited by every stage's process (torch, OpenCV and OpenMP read it)
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)
+    runs = REPO / a.runs
+    t0 = time.time()
+    rows, missing = [], []
+    for row in [r for r in a.rows.split(",") if r]:
+        if row not in LABEL:
+            raise SystemExit(f"unknown row {row!r}; known: {', '.join(LABEL)}")
+        cached = runs / "rows" / f"{row}.json"
+        if a.report_only or cached.exists():
+            result = json.loads(cached.read_text()) if cached.exists() else None
+        else:
+            result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
+            if result is not None:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                cached.write_text(json.dumps(result, indent=1))
+        (rows if result is not None else missing).append(result if result is not None else row)
+        print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
+    write_docs(rows, missing, a, time.time() - t0)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""Copy a trained gesture model folder into models/gesture with a model card (MODEL_CARD.md)
+written from its evaluation JSONs, so the shipped default says what it was trained on and how
+well it does on people it has never seen. Usage:
+    .venv/bin/python bench/ship_gesture_model.py --model runs/tsn_dism \
+        --test runs/results_gesture/eval/dis-medium.test.json --unseen runs/results_gesture/eval/dis-medium.unseen.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import shutil
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+FILES = ("card.json", "model.safetensors", "flow.safetensors", "flow.json")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", required=True)
+    p.add_argument("--test", required=True, help="eval JSON on the held-out repetition")
+    p.add_argument("--unseen", required=True, help="eval JSON on a set of unseen people")
+    p.add_argument("--out", default=str(REPO / "models" / "gesture"))
+    p.add_argument("--command", default="", help="the commands that trained and evaluated it, for the card")
+    a = p.parse_args(argv)
+    src, out = Path(a.model), Path(a.out)
+    card = json.loads((src / "card.json").read_text())
+    test, unseen = json.loads(Path(a.test).read_text()), json.loads(Path(a.unseen).read_text())
+    out.mkdir(parents=True, exist_ok=True)
+    for name in FILES:
+        if (src / name).exists():
+            shutil.copyfile(src / name, out / name)
+    for tag, res in (("test", a.test), ("unseen", a.unseen)):
+        png = Path(res).with_suffix(".png")
+        if png.exists():
+            shutil.copyfile(png, out / f"confusion_{tag}.png")
+    size_mb = sum((out / n).stat().st_size for n in FILES if (out / n).exists()) / 1e6
+    flow = card["flow"]
+    per_class = "\n".join(f"| {c} | {100 * test['per_class'][c]:.0f} | {100 * unseen['per_class'][c]:.0f} |"
+                          for c in card["classes"] if test["per_class"].get(c) is not None
+                          and unseen["per_class"].get(c) is not None)
+    text = f"""# Shipped gesture model (models/gesture)
+
+TSN ({card['backbone']} backbone, {card['params']['tsn']:,} parameters, K={card['segments']}, {card['input_size']} px crops,
+{card['test_snippets']} snippets at test) over **{flow['method']}** flow computed at {flow['size'][0]}x{flow['size'][1]}
+and pooled by {flow.get('pool', 1)}; camera motion removed by a robust affine fit. Folder size {size_mb:.1f} MB.
+The default of `miburi run`, `miburi demo` and `miburi gesture eval`.
+
+- Trained on `{card['dataset']}` for {card['steps']} steps ({card['optimizer']}, lr {card['lr']}, batch {card['batch']},
+  dropout {card['dropout']}, seed {card['seed']}); train accuracy at the end {100 * (card.get('train_accuracy') or 0):.0f} %
+  (with augmentation and dropout on).
+- **Held-out repetition** (`{test['dataset']}`, same people): **{100 * test['accuracy']:.1f} %** of {test['videos']} videos,
+  {test['seconds_per_video']:.2f} s per video (flow + TSN; 1 process, 2-core CPU).
+- **Unseen people** (`{unseen['dataset']}`, another generator seed): **{100 * unseen['accuracy']:.1f} %** of
+  {unseen['videos']} videos, {unseen['seconds_per_video']:.2f} s per video. This is the number that counts.
+- Confusion matrices: confusion_test.png, confusion_unseen.png. Evaluated {dt.date.today().isoformat()}.
+
+| class | held-out rep (%) | unseen people (%) |
+|---|---:|---:|
+{per_class}
+
+Limits: trained on synthetic people only (`miburi data gestures`); real users, lighting and
+cameras will differ. Retrain on your own recordings (`miburi record`, then `miburi gesture train`).
+
+{a.command}
+"""
+    (out / "MODEL_CARD.md").write_text(text)
+    print(f"wrote {out} ({size_mb:.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

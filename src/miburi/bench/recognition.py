@@ -1,0 +1,224 @@
+"""Recognition runtime: seconds from a decoded clip (frames in memory) to its class, flow included.
+
+The paper's claim is a pipeline >= 20x faster than TSN over TV-L1 at <= 0.5 s per 4 s clip; this
+section measures each TSN pipeline (classical flow and the bench's networks) on the same rendered
+gesture clip so the ratios are read off, never asserted. Runtime does not depend on the weights:
+without a shipped model an untrained TSN of the shipped architecture is timed (and says so).
+"""
+
+from __future__ import annotations
+
+import statistics
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from .sections import Context, Section
+from .timing import measure
+
+CLIP_SIZE = (640, 480)  # (W, H) of the decoded clip
+CLIP_FRAMES = 120  # 4 s at 30 fps
+CLIP_FPS = 30.0
+CLASSICAL = ("dis-fast", "dis-medium", "tvl1")  # those also in the config's `classical` are timed
+SLOW = "tvl1"  # ~3 min per clip on 2 cores: one run, none in quick mode
+# the untrained stand-in for a missing shipped model: the shipped architecture's card
+FLOW_SIZE = (320, 240)
+POOL = 2
+INPUT_SIZE = 112
+SNIPPETS = 25
+GOAL_SPEEDUP, GOAL_SECONDS = 20.0, 0.5
+
+
+def untrained_card(method: str, *, width: float | None = None) -> dict:
+    from miburi.gesture.layout import CLASSES
+
+    flow = {"method": method, "size": list(FLOW_SIZE), "pool": POOL}
+    if width is not None:
+        flow["width"] = width
+    return {"classes": list(CLASSES), "backbone": "small", "segments": 3, "length": 5, "input_size": INPUT_SIZE,
+            "test_snippets": SNIPPETS, "flow": flow}
+
+
+def bench_clip(size: tuple[int, int] | None = None, frames: int | None = None) -> np.ndarray:
+    """A real generated gesture clip, (T,H,W,3) uint8 RGB, looped to exactly `frames` frames."""
+    from miburi.gesture.synth.clip import ClipScene, ClipSpec
+
+    size, frames = size or CLIP_SIZE, frames or CLIP_FRAMES
+    scene = ClipScene(ClipSpec("follow-me", user=1, rep=1, seed=7, size=tuple(size), fps=CLIP_FPS))
+    out = []
+    for rgb, _ in scene.frames():
+        out.append(rgb)
+        if len(out) == frames:
+            break
+    return np.stack([out[i % len(out)] for i in range(frames)])
+
+
+def plan(cfg) -> tuple[list[tuple[str, float | None]], list[str]]:
+    """(flow methods to time as (name, width or None), notes on what is skipped and why)."""
+    methods: list[tuple[str, float | None]] = []
+    notes = []
+    for name in CLASSICAL:
+        if name not in cfg.classical:
+            notes.append(f"TSN/{name} not timed: not in the bench's classical methods")
+        elif name == SLOW and cfg.quick:
+            notes.append(f"TSN/{name} skipped in quick mode (one clip takes minutes)")
+        else:
+            methods.append((name, None))
+    nets = [cfg.deployed] + ([] if cfg.quick else list(cfg.models))
+    methods += [(n, float(w)) for n, w in dict.fromkeys(nets)]
+    methods.sort(key=lambda m: m[0] == SLOW)  # the slow one last: everything else is in by then
+    return methods, notes
+
+
+def _shipped() -> tuple[Path | None, dict | None, str | None]:
+    """(folder, card, None) of the shipped TSN, or (None, None, why there is none usable)."""
+    from miburi.assets import shipped_gesture_model
+    from miburi.errors import MiburiError
+    from miburi.gesture.tsn.modeldir import read_card
+
+    d = shipped_gesture_model()
+    if d is None:
+        return None, None, "no shipped gesture model"
+    if not (d / "card.json").is_file():
+        return None, None, f"{d} is a window model, not a TSN"
+    try:
+        return d, read_card(d), None
+    except MiburiError as exc:
+        return None, None, str(exc)
+
+
+def own_method(d: Path, card: dict) -> tuple[str, float | None]:
+    """The flow the shipped TSN was trained on, as (name, width or None for a classical one)."""
+    from miburi.flow.weights import read_card as flow_card
+
+    flow = card["flow"]
+    if not flow.get("weights"):
+        return flow["method"], None
+    width = flow_card(d / flow["weights"]).get("width", flow.get("width"))
+    return flow["method"], float(width) if width is not None else 1.0
+
+
+def _recognizer(name: str, width: float | None, shipped: tuple[Path | None, dict | None, str | None]):
+    """(Recognizer, TSN kind, flow weights kind or None for classical flow) for TSN over `name`."""
+    from miburi.flow.methods import load_method
+    from miburi.gesture.tsn.model import TSN
+    from miburi.gesture.tsn.modeldir import load_tsn
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    d, card, _ = shipped
+    net = None if width is None else "untrained"
+    if d is None:
+        card = untrained_card(name, width=width)
+        flow = load_method(name, weights=None, width=width, pool=POOL)
+        return Recognizer(TSN(len(card["classes"]), backbone="small"), flow, card), "untrained", net
+    if own_method(d, card) == (name, width):
+        return Recognizer.from_dir(d), "shipped", None if width is None else "shipped"
+    own = card["flow"]
+    flow = load_method(name, weights=None, width=width, pool=int(own.get("pool") or 1))
+    card = {**card, "flow": {**own, "method": name, "weights": None, **({"width": width} if width else {})}}
+    return Recognizer(load_tsn(d, card), flow, card), "shipped", net
+
+
+def _row(ctx: Context, clip: np.ndarray, name: str, width: float | None, shipped) -> dict:
+    cfg = ctx.config
+    label = f"tsn/{name}" + (f"@{width:g}" if width is not None else "")
+    row = {"pipeline": label, "flow_method": name, "width": width, "clip": f"{clip.shape[2]}x{clip.shape[1]}",
+           "frames": int(clip.shape[0])}
+    try:
+        torch.manual_seed(cfg.seed)
+        rec, tsn_kind, flow_weights = _recognizer(name, width, shipped)
+        row.update(tsn=tsn_kind, flow_weights=flow_weights, flow_size="x".join(map(str, rec.flow_size)),
+                   pool=int(rec.card["flow"].get("pool") or 1), input_size=rec.input_size, snippets=rec.snippets,
+                   length=rec.length, precision="bf16" if rec.bf16 else "fp32")
+        timings: list[dict] = []
+
+        def once():
+            rec.predict(clip)
+            timings.append(rec.last_timing)
+
+        slow = name == SLOW
+        warmup = 0 if slow else min(cfg.warmup, 1)
+        if slow:
+            ctx.log(f"  {label}: one run, minutes on a small CPU ...")
+        # a clip costs seconds: as many runs as fit in max_seconds, at least one (three in a full run
+        # for the fast pipelines, whose spread matters)
+        t = measure(once, warmup=warmup, repeats=1 if slow else cfg.repeats, max_seconds=cfg.max_seconds,
+                    min_repeats=1 if slow or cfg.quick else 3)
+    except Exception as exc:  # noqa: BLE001 - report the failing pipeline, keep timing the rest
+        text = str(exc).strip()
+        return {**row, "error": f"{type(exc).__name__}: {text.splitlines()[0][:200] if text else ''}"}
+    timed = timings[warmup:]
+    row.update(seconds_per_clip=round(t["ms_median"] / 1e3, 4), seconds_p95=round(t["ms_p95"] / 1e3, 4),
+               runs=t["repeats"], warmup=warmup,
+               **{f"{k}_s": round(statistics.median(x[k] for x in timed), 4) for k in ("resize", "flow", "tsn")})
+    return row
+
+
+def run(ctx: Context) -> list[dict]:
+    methods, notes = plan(ctx.config)
+    for note in notes:
+        ctx.log(f"  {note}")
+    shipped = _shipped()
+    if shipped[0] is None:
+        ctx.log(f"  {shipped[2]}: timing an untrained TSN (runtime does not depend on weights)")
+    else:  # its own flow (and weights) is the deployed pipeline: always timed
+        own = own_method(shipped[0], shipped[1])
+        if own not in methods and not (own[0] == SLOW and ctx.config.quick):
+            methods.insert(0, own)
+    clip = bench_clip()
+    rows = []
+    for name, width in methods:
+        row = _row(ctx, clip, name, width, shipped)
+        rows.append(row)
+        ctx.log(f"  {row['pipeline']}: " + (f"{row['seconds_per_clip']:.3f} s per clip (flow {row['flow_s']:.3f} s, "
+                                             f"TSN {row['tsn_s']:.3f} s)" if "error" not in row else row["error"]))
+    base = next((r["seconds_per_clip"] for r in rows if r["flow_method"] == SLOW and "error" not in r), None)
+    for r in rows:
+        if base is not None and "error" not in r:
+            r["speedup_vs_tvl1"] = round(base / r["seconds_per_clip"], 2)
+    return rows
+
+
+def markdown(rows: list[dict], ctx: Context) -> str:
+    from .env import header
+
+    lines = [("| pipeline | TSN | flow weights | flow size | pool | s per clip | s p95 | flow s | TSN s | resize s "
+              "| vs TSN/TV-L1 | runs |"), "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['pipeline']} | {r.get('tsn', '–')} | failed: {r['error']} ||||||||||")
+            continue
+        speed = f"{r['speedup_vs_tvl1']:.1f}x" if "speedup_vs_tvl1" in r else "–"
+        lines.append(f"| {r['pipeline']} | {r['tsn']} | {r['flow_weights'] or '–'} | {r['flow_size']} | {r['pool']} | {r['seconds_per_clip']:.3f} "
+                     f"| {r['seconds_p95']:.3f} | {r['flow_s']:.3f} | {r['tsn_s']:.3f} | {r['resize_s']:.3f} | {speed} "
+                     f"| {r['runs']} |")
+    ok = [r for r in rows if "error" not in r]
+    has_base = any("speedup_vs_tvl1" in r for r in ok)
+    fast = [r for r in ok if r["seconds_per_clip"] <= GOAL_SECONDS and r["flow_method"] != SLOW]
+    both = [r["pipeline"] for r in fast if r.get("speedup_vs_tvl1", 0) >= GOAL_SPEEDUP]
+    first = ok[0] if ok else rows[0] if rows else {}
+    text = [(f"\nOne clip: {first.get('frames', CLIP_FRAMES)} decoded {first.get('clip', '')} RGB frames in memory "
+             f"(a rendered follow-me gesture) -> resize to the flow size, flow of every field the snippets use, "
+             f"TSN over {first.get('snippets', SNIPPETS)} snippets (1 crop) -> class. Goal: >= {GOAL_SPEEDUP:g}x faster "
+             f"than TSN over TV-L1 and <= {GOAL_SECONDS:g} s per clip.")]
+    if has_base:
+        text.append(f"Measured: {', '.join(both) or 'no pipeline'} meet(s) both.")
+    else:
+        text.append(f"Measured: {', '.join(r['pipeline'] for r in fast) or 'no pipeline'} within {GOAL_SECONDS:g} s; "
+                    f"TSN/TV-L1 not measured, so no speed ratio.")
+    _, notes = plan(ctx.config)
+    if any(r.get("tsn") == "untrained" for r in ok):
+        text.append("TSN untrained (no shipped model): runtime does not depend on the weights.")
+    if any(r.get("flow_weights") == "untrained" for r in ok):
+        text.append("Untrained flow networks: timing only.")
+    text += notes
+    cfg = ctx.config
+    precision = sorted({r["precision"] for r in ok}) or ["–"]
+    return "\n".join(lines) + "\n" + "\n".join(text) + "\n\n" + header(
+        ctx.env, precision="/".join(precision), repeats=f"{cfg.repeats} (max {cfg.max_seconds:g} s per row; TV-L1 once)",
+        warm_up=min(cfg.warmup, 1), threads=torch.get_num_threads(), cv2_threads=cv2.getNumThreads())
+
+
+SECTION = Section("recognition", "Recognition runtime (clip to class)", run, markdown)

@@ -1,0 +1,44 @@
+"""Which precision to run in on this machine; kept apart from training so inference code can
+ask without importing Lightning (10 s on this CPU)."""
+
+from __future__ import annotations
+
+import torch
+
+from miburi.errors import MiburiError
+
+PRECISIONS = ("auto", "bf16", "fp32", "16-mixed")
+
+
+def cpu_has_bf16() -> bool:
+    """AMX or AVX512-BF16: CPU autocast to bf16 then runs ~3x faster than fp32 convolutions."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
+                    return bool(flags & {"amx_bf16", "avx512_bf16"})
+    except OSError:
+        pass
+    return False
+
+
+def resolve_precision(name: str, *, accelerator: str) -> str:
+    """`auto|bf16|fp32|16-mixed` -> a Lightning precision string for this machine."""
+    if name not in PRECISIONS:
+        raise MiburiError(f"--precision must be one of {', '.join(PRECISIONS)}, got {name!r}")
+    if name == "fp32":
+        return "32-true"
+    if name == "bf16":
+        return "bf16-mixed"
+    if name == "16-mixed":
+        if accelerator == "cpu":
+            raise MiburiError("--precision 16-mixed needs a GPU; use bf16 or fp32 on a CPU")
+        return "16-mixed"
+    if accelerator == "gpu":
+        return "bf16-mixed" if torch.cuda.is_bf16_supported() else "32-true"
+    return "bf16-mixed" if cpu_has_bf16() else "32-true"
+
+
+def accelerator() -> str:
+    return "gpu" if torch.cuda.is_available() else "cpu"
