@@ -15,7 +15,10 @@ from pathlib import Path
 
 from miburi.errors import MiburiError
 
-SCRIPT = "follow-me,bring-drink,on-the-left,yes,none:distractor,stop-follow-me"
+SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"
+# Classifier spotting: the generated rooms have passers-by and moving objects behind the person
+# in a quarter of the clips, which a motion gate cannot tell from a gesture (docs/results.md).
+SPOTTING = ["--no-gate", "--window", "3", "--threshold", "0.25", "--release", "0.18", "--snippets", "10"]
 
 
 def register(sub) -> None:
@@ -68,7 +71,7 @@ def cmd_demo(args) -> int:
     timeline = render_sequence(script, scene, seed=args.seed, user=args.user, size=size)
     print(f"  {scene} ({timeline[-1].end:.1f} s of action) in {time.perf_counter() - t0:.1f} s", flush=True)
 
-    run_argv = ["run", "--source", str(scene), "--sink", f"jsonl:{out / 'commands.jsonl'}"]
+    run_argv = ["run", "--source", str(scene), "--sink", f"jsonl:{out / 'commands.jsonl'}", *SPOTTING]
     run_argv += [] if args.fast else ["--realtime"]
     run_argv += [] if args.no_save else ["--save", str(out / "annotated.mp4")]
     run_argv += ["--model", args.model] if args.model else []
@@ -85,7 +88,7 @@ def cmd_demo(args) -> int:
     t1 = time.perf_counter()
     status = cmd_run(run_args, extra_sinks=[robot], stats=stats)
     wall = time.perf_counter() - t1
-    outcomes, stray = score(timeline, robot.messages)
+    outcomes, stray = score(timeline, robot.messages, lookback=run_args.window)
     _report(outcomes, stray, robot.messages, stats.snapshot(), wall)
     report = {"script": [vars(s) for s in timeline], "commands": robot.messages,
               "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes], "stray": stray,

@@ -33,6 +33,8 @@ def register(sub) -> None:
     g = p.add_argument_group("recognition")
     g.add_argument("--window", type=float, default=4.0, metavar="S", help="seconds of flow per recognition (4)")
     g.add_argument("--hop", type=float, default=0.25, metavar="S", help="seconds between recognitions (0.25)")
+    g.add_argument("--snippets", type=int, metavar="N",
+                   help="snippets per window (default: the model's, 25 for a TSN; fewer is faster)")
     g.add_argument("--threshold", type=float, default=0.5, help="probability that starts a class (0.5)")
     g.add_argument("--release", type=float, default=0.35, help="probability below which it stops (0.35)")
     g.add_argument("--cooldown", type=float, default=1.0, metavar="S",
@@ -103,7 +105,9 @@ def cmd_run(args, *, extra_sinks=(), stats=None) -> int:
         torch.set_num_threads(args.threads)
     stats = stats if stats is not None else Stats(on_event=_log)
     commands = load_commands(args.commands)
-    recognizer = load_recognizer(_model_dir(args.model))
+    if args.snippets is not None and args.snippets < 1:
+        raise MiburiError(f"--snippets must be >= 1, got {args.snippets}")
+    recognizer = load_recognizer(_model_dir(args.model), **({"snippets": args.snippets} if args.snippets else {}))
     flow = _flow(args, recognizer)
     motion = GateConfig(energy_on=args.energy_on, energy_off=args.energy_off, hold=args.hold,
                         max_gesture=2 * args.window)

@@ -71,6 +71,7 @@ class Spotter:
         self._closed: tuple[_Segment, float, float] | None = None  # (segment, end, end_wall)
         self._last_wall = 0.0
         self.last_command_end: float | None = None
+        self.last_command: str | None = None
 
     # -- motion ----------------------------------------------------------------------------
     def motion(self, t: float, wall: float, energy: float) -> None:
@@ -104,7 +105,16 @@ class Spotter:
             self._classifier_segments(t, np.asarray(probs, np.float64))
         seg = self.segment or (self._closed[0] if self._closed else None)
         if seg is not None and probs is not None:
-            self._vote(seg, np.asarray(probs, np.float64))
+            switched = self._vote(seg, np.asarray(probs, np.float64))
+            if switched and not self.cfg.gate and seg is self.segment and self._closed is None:
+                # without a gate, gestures done back to back never let the classifier fall to
+                # `none` in between: a new class taking over ends one gesture and starts the next
+                new = _Segment(start=t)
+                new.active, new.run = switched, seg.run
+                new.support[switched] = seg.support.pop(switched)
+                new.hits[switched] = seg.hits.pop(switched)
+                self._closed, self.segment = (seg, t, self._last_wall), new
+                seg = new
             idle = (None, self.cfg.none_class)
             if not self.cfg.gate and seg is self.segment and seg.active in idle and seg.run[0] in idle:
                 self._closed, self.segment = (seg, t, self._last_wall), None  # nothing held any more
@@ -127,8 +137,11 @@ class Spotter:
             self._closed, self.segment = (self.segment, end, end_wall), None
         return self.step(t, probs, now)
 
-    def _vote(self, seg: _Segment, p: np.ndarray) -> None:
+    def _vote(self, seg: _Segment, p: np.ndarray) -> str | None:
+        """Update the segment's held class; returns a newly held class when it replaces another
+        gesture that already had support in this segment."""
         cfg = self.cfg
+        switched = None
         if seg.active is not None and p[self.classes.index(seg.active)] < cfg.release:
             seg.active = None
             seg.run = (None, 0)
@@ -139,12 +152,16 @@ class Spotter:
                 n = seg.run[1] + 1 if seg.run[0] == name else 1
                 seg.run = (name, n)
                 if n >= cfg.min_windows:
+                    others = [c for c in seg.support if c not in (name, cfg.none_class)]
+                    if others and name != cfg.none_class:
+                        switched = name
                     seg.active = name
             else:
                 seg.run = (None, 0)
         if seg.active is not None:
             seg.support[seg.active] += float(p[self.classes.index(seg.active)])
             seg.hits[seg.active] += 1
+        return switched
 
     def _decide(self, seg: _Segment, end: float, end_wall: float, t: float, now: float) -> Decision:
         cfg = self.cfg
@@ -161,9 +178,12 @@ class Spotter:
         conf = seg.support[best] / seg.hits[best]
         if best == cfg.none_class:
             return out("rejected", best, conf, "not a gesture")
-        if self.last_command_end is not None and seg.start < self.last_command_end + cfg.cooldown:
+        # without a gate the cooldown guards against the same gesture firing again while it is
+        # still in the trailing window; a different gesture may follow at once
+        same = cfg.gate or best == self.last_command
+        if same and self.last_command_end is not None and seg.start < self.last_command_end + cfg.cooldown:
             return out("cooldown", best, conf, f"within {cfg.cooldown:g}s of the last commanded gesture")
         if latency > cfg.max_latency:
             return out("stale", best, conf, f"{latency:.2f}s late > max latency {cfg.max_latency:g}s")
-        self.last_command_end = end
+        self.last_command_end, self.last_command = end, best
         return out("command", best, conf)

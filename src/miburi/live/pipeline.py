@@ -67,6 +67,7 @@ class Pipeline:
         self._new = threading.Condition()
         self._next_tick: float | None = None
         self._fed_t: float | None = None  # last field time given to the spotter
+        self._first_t: float | None = None  # time of the first field
         self._error: BaseException | None = None
         self._done = False
         self._last: tuple[float, float] = (0.0, 0.0)  # (t, wall) of the newest field
@@ -90,6 +91,7 @@ class Pipeline:
                         self.stats.count("unpaired_frames")
                     prev = (frame, img)
                 if flow is not None:
+                    flow = self._per_frame(flow, dt)
                     self._push(frame, flow, dt)
                 if self.on_frame is not None:
                     self.on_frame(frame, flow)
@@ -106,6 +108,18 @@ class Pipeline:
             with self._new:
                 self._done = True
                 self._new.notify_all()
+
+    def _per_frame(self, flow: np.ndarray, dt: float) -> np.ndarray:
+        """A field across dropped frames spans several frame intervals; the recogniser was
+        trained on one-interval fields, so scale it to the source's frame interval."""
+        fps = self.stream.fps
+        if not fps or dt <= 0:
+            return flow
+        scale = 1.0 / (fps * dt)
+        if abs(scale - 1.0) < 0.2:
+            return flow
+        self.stats.count("rescaled_fields")
+        return flow * np.float32(scale)
 
     def _push(self, frame: Frame, flow: np.ndarray, dt: float) -> None:
         if self.ring is None:
@@ -139,8 +153,13 @@ class Pipeline:
         if len(times):
             self._fed_t = float(times[-1])
         probs = None
-        if self.spotter.wants_probs or self.cfg.always_recognise:
-            start = self.spotter.window_start()
+        if self._first_t is None and len(times):
+            self._first_t = float(times[0])
+        start = self.spotter.window_start()
+        # a trailing window still filling (stream start) holds part of a gesture at most: too
+        # little to classify, and what such windows say is mostly wrong
+        filling = start is None and self._first_t is not None and t - self._first_t < 0.8 * self.cfg.window
+        if (self.spotter.wants_probs or self.cfg.always_recognise) and not filling:
             flows, _ = self.ring.window(t, self.cfg.window if start is None else t - start)
             if len(flows):
                 with self.stats.time("recognise"):

@@ -1,19 +1,26 @@
 """`--save F.mp4`: every frame's annotated view, encoded with PyAV at the source's rate.
 
-Rendered in the flow thread, frame by frame, so the video shows exactly what the robot saw
-and decided at each moment (the cost is paid only when asked for). The file appears, whole,
-when the run ends (written beside it, then renamed).
+Each frame's view state is captured in the flow thread, so the video shows exactly what the
+robot saw and decided at that moment; rendering and H.264 encoding (~15 ms a frame at 640x480)
+happen in a writer thread, so recording costs the live pipeline a queue put, not a frame time.
+The queue is bounded (a slow disk blocks capture rather than filling memory). The file appears,
+whole, when the run ends (written beside it, then renamed).
 """
 
 from __future__ import annotations
 
 import os
+import queue
+import threading
 from pathlib import Path
 from typing import Callable
 
 from miburi.errors import MiburiError
 
 from .view import ViewState, render
+
+
+QUEUE = 256  # frames waiting to be rendered (~1 MB each at 640x480)
 
 
 class Recorder:
@@ -24,12 +31,31 @@ class Recorder:
         self.tmp = self.path.with_name(f".{self.path.stem}.tmp{os.getpid()}{self.path.suffix}")
         self.writer = None
         self.frames = 0
+        self.error: BaseException | None = None
+        self._queue: queue.Queue = queue.Queue(maxsize=QUEUE)
+        self._thread = threading.Thread(target=self._work, name="miburi-recorder", daemon=True)
+        self._thread.start()
 
     def on_frame(self, frame, flow) -> None:
+        if self.error is not None:
+            raise self.error
+        self.state.on_frame(frame, flow)
+        self._queue.put(self.state.snapshot())
+
+    def _work(self) -> None:
+        while True:
+            snap = self._queue.get()
+            if snap is None:
+                return
+            if self.error is None:
+                try:
+                    self._write(render(snap))
+                except BaseException as exc:  # noqa: BLE001 - re-raised in the flow thread
+                    self.error = exc
+
+    def _write(self, image) -> None:
         from miburi.gesture.synth.video import VideoWriter
 
-        self.state.on_frame(frame, flow)
-        image = render(self.state.snapshot())
         if self.writer is None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -40,6 +66,16 @@ class Recorder:
         self.frames += 1
 
     def close(self) -> None:
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        if self.error is not None:
+            if self.writer is not None:
+                self.writer.container.close()
+                self.writer = None
+            self.tmp.unlink(missing_ok=True)
+            err, self.error = self.error, None
+            raise err if isinstance(err, MiburiError) else MiburiError(f"--save {self.path}: {err}")
         if self.writer is None:
             return
         self.writer.close()

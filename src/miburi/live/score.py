@@ -38,12 +38,15 @@ def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
     return max(0.0, min(a1, b1) - max(a0, b0))
 
 
-def score(script, messages: list[dict]) -> tuple[list[Outcome], list[dict]]:
-    """(one Outcome per scripted entry, commands that overlap no scripted action)."""
+def score(script, messages: list[dict], *, lookback: float = 0.0) -> tuple[list[Outcome], list[dict]]:
+    """(one Outcome per scripted entry, commands that overlap no scripted action). `lookback`:
+    how far before its window's start a command's evidence reaches (classifier spotting
+    reports the windows' end times, each window covering `lookback` s before it)."""
     got: list[list[dict]] = [[] for _ in script]
     stray = []
     for m in sorted(messages, key=lambda m: m["t"]):
         w0, w1 = m["window"]
+        w0 -= lookback
         best = max(range(len(script)), key=lambda i: _overlap(w0, w1, script[i].start, script[i].end), default=None)
         if best is None or _overlap(w0, w1, script[best].start, script[best].end) <= 0:
             stray.append(m)
