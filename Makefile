@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test install bench results-flow results-gesture clean ros browser
+.PHONY: demo test install bench bench-quick results-flow results-gesture clean ros browser
 
 install: $(STAMP)
 
@@ -34,6 +34,12 @@ clean:
 	rm -rf out .pytest_cache
 
 # The CPU-scale flow study of docs/results.md (resumable; ~85 min on 2 shared cores)
+bench: $(STAMP)
+	$(BIN)/miburi bench --json out/bench/bench.json --md out/bench/bench.md
+
+bench-quick: $(STAMP)
+	$(BIN)/miburi bench --quick --json out/bench/quick.json --md out/bench/quick.md
+
 results-flow: $(STAMP)
 	nice -n 10 $(BIN)/python bench/results_flow.py --threads 1
 
