@@ -21,8 +21,8 @@ from .sections import Context, Section
 from .timing import percentile
 
 SIZE = (640, 480)  # (W, H) of the camera frames
-SCRIPT = "follow-me,yes,none:still"
-QUICK_SCRIPT = "follow-me"
+SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"  # `miburi demo`'s
+QUICK_SCRIPT = "follow-me,yes"
 FPS = 30.0
 SEED, USER = 7, 1
 FLOW_METHOD = "dis-medium"  # of the untrained stand-in for a missing shipped model
@@ -65,6 +65,7 @@ def _model_dir(tmp: Path) -> tuple[Path, str]:
 
 
 def run(ctx: Context) -> dict:
+    from miburi.cli.demo import SPOTTING  # the same spotting settings as `miburi demo`
     from miburi.cli.main import build_parser
     from miburi.cli.run import cmd_run
     from miburi.gesture.synth.sequence import parse_script, render_sequence
@@ -82,7 +83,7 @@ def run(ctx: Context) -> dict:
         model, kind = _model_dir(tmp)
         threads = torch.get_num_threads()
         args = build_parser().parse_args(["run", "--source", str(scene), "--realtime", "--model", str(model),
-                                          "--threads", str(threads)])
+                                          "--threads", str(threads), *SPOTTING])
         sink = DispatcherSink(Dispatcher())
         stats = _Clocked(on_event=lambda m: ctx.log(f"  live: {m}"))
         start = time.perf_counter()
@@ -97,7 +98,7 @@ def run(ctx: Context) -> dict:
     wall = stats.last[0] - stats.first[0]
     cpu = stats.last[1] - stats.first[1]
     lat = sorted(float(m["latency_ms"]) for m in sink.messages)
-    outcomes, stray = score(timeline, sink.messages)
+    outcomes, stray = score(timeline, sink.messages, lookback=args.window)
     cores = int(ctx.env.get("cores") or 1)
     result = {
         "model": kind, "script": script, "size": f"{SIZE[0]}x{SIZE[1]}", "source_fps": FPS, "realtime": True,
