@@ -142,6 +142,36 @@ def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
     return "\n".join(lines), buf.getvalue()
 
 
+FLOW_EPE = {"dis-medium": 2.28, "dis-fast": 3.20, "tvl1": 2.79}  # generated-Chairs test EPE, docs/results.md
+
+
+def findings(rows: list[dict]) -> list[str]:
+    """The paper's Table IV findings, each checked against this run (never asserted)."""
+    acc = {r["row"]: 100 * r["unseen"]["accuracy"] for r in rows}
+    sec = {r["row"]: r["test"]["seconds_per_video"] for r in rows}
+    out = []
+
+    def pair(text, a, b, paper):
+        if a not in acc or b not in acc:
+            out.append(f"- {text}: not measured yet ({', '.join(k for k in (a, b) if k not in acc)} not run)")
+            return
+        verdict = "holds" if acc[a] > acc[b] else "does not hold"
+        out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> **{verdict}**")
+
+    pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
+         "dis-medium", "dis-fast", "the paper's thesis")
+    pair("TSN beats the iDT baseline", "tvl1", "idt", "paper 93.3 vs 86.8")
+    pair("TSN/AttFlowNeXt32 matches TSN/TV-L1", "attflownext32", "tvl1", "paper 93.3 vs 93.3")
+    pair("TSN/AttMidFlowNeXt32 is the most accurate, above TSN/TV-L1", "attmidflownext32", "tvl1", "paper 94.2 vs 93.3")
+    pair("TSN/FlowNetS falls short of TSN/TV-L1", "tvl1", "flownets", "paper 93.3 vs 90.0")
+    if "tvl1" in sec and sec["tvl1"]:
+        fast = ", ".join(f"{LABEL[k]} {sec['tvl1'] / v:.0f}x" for k, v in sec.items() if k != "tvl1" and v)
+        out.append(f"- learned/fast flow makes recognition faster than TSN/TV-L1 (paper 11.1 vs 4.1 s): {fast}")
+    else:
+        out.append("- recognition faster than TSN/TV-L1 (paper 11.1 vs 4.1 s): not measured yet (TV-L1 row not run)")
+    return out
+
+
 def plot(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -157,6 +187,11 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.annotate(LABEL[r["row"]], (sec, 100 * r["unseen"]["accuracy"]), fontsize=8, xytext=(4, 3),
                     textcoords="offset points")
     ax.set_xscale("log")
+    from matplotlib.ticker import FormatStrFormatter
+
+    ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.margins(x=0.25, y=0.15)
     ax.set_xlabel("seconds per video on this CPU (flow + TSN, log)")
     ax.set_ylabel("accuracy on unseen people (%)")
     ax.set_title("Gesture recognition: speed vs accuracy")
@@ -176,13 +211,15 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     body = "\n".join([
         BEGIN, "",
         f"Produced by `make results-gesture` (`bench/results_gesture.py`) on {cpu}, {os.cpu_count()} cores, "
-        f"{dt.date.today().isoformat()}; this invocation ran {elapsed / 60:.0f} min (stages resume, so a full "
-        "run's time is the sum over sessions). Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
+        f"{dt.date.today().isoformat()}. Each row's build time (flow extraction + training + both evaluations, "
+        "1 thread, sharing the CPU with other jobs) is in runs/results_gesture/rows/*.json; stages resume, so a "
+        "full run's time is the sum over sessions. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
         + a.unseen + "` (other people, another generator seed). TSN: small backbone, K=3, 112 px, "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; flow computed at {a.size} and pooled by "
         f"{a.pool} (TV-L1 at {a.tvl1_size}: it costs ~0.4 s per pair here); iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
         "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
-        md, "", "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
+        md, "", "Paper findings checked at this scale:", "", *findings(rows), "",
+        "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
     (docs / "results_gesture.md").write_text(body + "\n")
     results = docs / "results.md"
     text = results.read_text() if results.exists() else "# Results\n"

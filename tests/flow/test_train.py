@@ -15,7 +15,6 @@ from miburi.errors import MiburiError
 from miburi.flow.data.synth_chairs import generate_chairs, pair_paths
 from miburi.flow.methods import load_method
 from miburi.flow.train import TrainConfig, load_checkpoint, make_schedule, resolve_precision, train
-from miburi.flow.train import config as train_config
 from miburi.flow.train.data import StepBatchSampler
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*")
@@ -188,13 +187,15 @@ def test_schedules_and_precision():
     assert resolve_precision("bf16", accelerator="cpu") == "bf16-mixed"
     with pytest.raises(MiburiError, match="needs a GPU"):
         resolve_precision("16-mixed", accelerator="cpu")
+    from miburi.flow import precision
+
     for has, want in ((True, "bf16-mixed"), (False, "32-true")):
-        orig = train_config.cpu_has_bf16
-        train_config.cpu_has_bf16 = lambda has=has: has
+        orig = precision.cpu_has_bf16
+        precision.cpu_has_bf16 = lambda has=has: has
         try:
             assert resolve_precision("auto", accelerator="cpu") == want
         finally:
-            train_config.cpu_has_bf16 = orig
+            precision.cpu_has_bf16 = orig
 
 
 def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():

@@ -80,13 +80,21 @@ def _pub_string(args) -> None:
     pub = rospy.Publisher(args.topic, String, queue_size=args.queue_size, latch=args.latch)
     master = rosgraph.Master(rospy.get_name())
     print("ready", flush=True)
+    published = False
     for seq, line in enumerate(sys.stdin):
         line = line.rstrip("\n")
         if not line:
             continue
         _await_subscribers(pub, master, args.topic, args.connect_wait)
         pub.publish(String(data=line))
+        published = True
         print(f"sent {seq}", flush=True)
+    if published:  # parent done: rospy sends from its own threads, so let them drain before exiting
+        _await_subscribers(pub, master, args.topic, args.connect_wait)  # late subscribers get the latch
+        time.sleep(LINGER)
+
+
+LINGER = 0.5  # s a publisher stays up after its last message
 
 
 def _await_subscribers(pub, master, topic: str, wait: float) -> None:
