@@ -36,11 +36,8 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_demo)
 
 
-def _say(text: str) -> None:
-    print(text, flush=True)
-
-
 def cmd_demo(args) -> int:
+    from miburi.assets import shipped_gesture_model
     from miburi.cli.flow import parse_size
     from miburi.cli.main import build_parser
     from miburi.cli.run import cmd_run
@@ -49,8 +46,6 @@ def cmd_demo(args) -> int:
     from miburi.live.stats import Stats
     from miburi.robot.dispatcher import Dispatcher
     from miburi.robot.sinks import DispatcherSink
-
-    from miburi.assets import shipped_gesture_model
 
     if args.model is None and shipped_gesture_model() is None:
         from miburi.cli.flow_demo import cmd_demo as flow_demo
@@ -80,7 +75,7 @@ def cmd_demo(args) -> int:
     (out / "commands.jsonl").unlink(missing_ok=True)
 
     def say(sentence: str, message: dict) -> None:
-        _say(f"  {message['t']:6.2f}s  person: {message['gesture']:<15} robot: {sentence}")
+        print(f"  {message['t']:6.2f}s  person: {message['gesture']:<15} robot: {sentence}", flush=True)
 
     robot = DispatcherSink(Dispatcher(), say=say)
     stats = Stats(on_event=lambda m: print(f"miburi: {m}", file=sys.stderr, flush=True))
@@ -89,10 +84,11 @@ def cmd_demo(args) -> int:
     status = cmd_run(run_args, extra_sinks=[robot], stats=stats)
     wall = time.perf_counter() - t1
     outcomes, stray = score(timeline, robot.messages, lookback=run_args.window)
-    _report(outcomes, stray, robot.messages, stats.snapshot(), wall)
+    snap = stats.snapshot()
+    _report(outcomes, stray, robot.messages, snap, wall)
     report = {"script": [vars(s) for s in timeline], "commands": robot.messages,
               "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes], "stray": stray,
-              "stats": stats.snapshot(), "stream_seconds": wall}
+              "stats": snap, "stream_seconds": wall}
     (out / "report.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
     print(f"wrote {scene}, {out / 'commands.jsonl'}, {out / 'report.json'}"
           + ("" if args.no_save else f", {out / 'annotated.mp4'}"))

@@ -25,10 +25,6 @@ class Scripted:
     end: float
     kind: str | None = None  # the kind of non-gesture (walk, distractor, ...)
 
-    @property
-    def expects_command(self) -> bool:
-        return self.gesture != "none"
-
 
 def parse_script(text: str) -> list[tuple[str, str | None]]:
     """"follow-me,none:distractor,yes" -> [("follow-me", None), ("none", "distractor"), ("yes", None)]."""
