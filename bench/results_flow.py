@@ -2,8 +2,11 @@
 classical flow, and write docs/results.md's flow section + docs/img/flow_speed_accuracy.png.
 
 Every stage resumes: the data generator skips finished pairs, each training run continues its
-last checkpoint (finished runs are skipped), and each method's evaluation is cached. Usage:
-    nice -n 10 .venv/bin/python bench/results_flow.py [--steps 1200] [--pairs 1000] [--size 256x192]
+last checkpoint (finished runs are skipped), and each method's evaluation is cached. The networks
+share one long schedule (--steps) spent in slices (--stop-at): the claims are checked on the
+validation curves at the deepest step every network has reached, so a later session that raises
+--stop-at extends the same runs. Usage:
+    nice -n 10 .venv/bin/python bench/results_flow.py [--stop-at 5000] [--steps 20000] [--pairs 1000]
 """
 
 from __future__ import annotations
@@ -29,14 +32,17 @@ PAPER_CHAIRS = {"flownets": 2.71, "flownext32": 2.58, "attflownext32": 1.94, "mi
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", default="data/chairs_study", help="generated set (FlyingChairs layout)")
-    p.add_argument("--runs", default="runs/results_flow", help="training runs and cached evaluations")
+    p.add_argument("--runs", default="runs/flow_long", help="training runs and cached evaluations")
     p.add_argument("--docs", default="docs", help="where results.md and img/ live")
     p.add_argument("--pairs", type=int, default=1000)
     p.add_argument("--size", default="256x192", help="WxH of the generated frames (Chairs is 512x384)")
     p.add_argument("--test-fraction", type=float, default=0.1)
     p.add_argument("--crop", default="128x192", help="training crop HxW")
     p.add_argument("--width", type=float, default=0.25)
-    p.add_argument("--steps", type=int, default=1200)
+    p.add_argument("--steps", type=int, default=20000, help="length of the shared schedule (lr halvings at 1/2, 2/3, 5/6)")
+    p.add_argument("--stop-at", type=int, default=5000, help="train each network only this far this time (resumable)")
+    p.add_argument("--lr", type=float, default=3e-4, help="initial learning rate (1e-4 stays on FlowNet's plateau here)")
+    p.add_argument("--val-every", type=int, default=1000)
     p.add_argument("--batch", type=int, default=8)
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--classical", default=",".join(CLASSICAL))
@@ -45,6 +51,8 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, help="torch threads for training and timing (default: all cores)")
     p.add_argument("--only-probe", action="store_true", help="generate data, print the throughput probe and stop")
+    p.add_argument("--report-only", action="store_true",
+                   help="no data, probe or training: evaluate what the runs hold now and rewrite the docs")
     return p.parse_args(argv)
 
 
@@ -101,9 +109,31 @@ def evaluate_cached(spec: str, a, runs: Path, runtime_hw) -> dict:
     return row
 
 
-def claims(rows: dict[str, dict], col: str) -> list[str]:
-    """The paper's Chairs claims, each checked against this run's numbers (not asserted)."""
+def curves(runs: Path, models: list[str]) -> dict[str, dict[int, float]]:
+    """Validation EPE by step of each run (the whole test split, logged during training)."""
+    out = {}
+    for m in models:
+        log = runs / m / "log.jsonl"
+        if log.exists():
+            rows = [json.loads(x) for x in log.read_text().splitlines() if '"val_epe"' in x]
+            out[m] = {int(r["step"]): float(r["val_epe"]) for r in rows}
+    return out
+
+
+def common_step(curve: dict[str, dict[int, float]]) -> int | None:
+    """The deepest step every network has a validation point at: the equal-budget comparison."""
+    shared = set.intersection(*(set(c) for c in curve.values())) if curve else set()
+    return max(shared) if shared else None
+
+
+def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None) -> list[str]:
+    """The paper's Chairs claims, each checked against this run's numbers (not asserted).
+
+    `at`: each network's EPE at the equal-budget step; without it, the final weights' EPE.
+    """
     def epe(k):
+        if at is not None and k in MODELS:
+            return at.get(k)
         return rows.get(k, {}).get(col)
 
     out = []
@@ -133,7 +163,7 @@ def claims(rows: dict[str, dict], col: str) -> list[str]:
         verdict = "holds" if here == paper else "does not hold"
         out.append(f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here "
                    f"{epe(a_):.2f} vs {epe(b_):.2f} -> **{verdict}** at this scale")
-    nets = [k for k in MODELS if epe(k) is not None]
+    nets = [k for k in MODELS if epe(k) is not None and k in rows]
     if epe("zero") is not None and nets:
         gains = ", ".join(f"{rows[k]['method'].split(' (')[0]} {100 * (1 - epe(k) / epe('zero')):+.0f} %" for k in nets)
         out.append(f"- learnt beyond predicting no motion (EPE change vs zero flow {epe('zero'):.2f}; negative = worse): {gains}")
@@ -184,6 +214,31 @@ def plot(rows: dict[str, dict], col: str, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def plot_curves(curve: dict[str, dict[int, float]], refs: dict[str, float], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    for m, c in curve.items():
+        steps = sorted(c)
+        ax.plot(steps, [c[k] for k in steps], marker="o", ms=3, label=m)
+    for (name, v), color in zip(refs.items(), ("grey", "tab:orange", "tab:red", "tab:green")):
+        ax.axhline(v, color=color, ls="--", lw=1)
+        ax.annotate(f"{name} {v:.2f}", (1.0, v), xycoords=("axes fraction", "data"), fontsize=7, ha="right",
+                    xytext=(0, 3), textcoords="offset points", color=color)
+    ax.set_xlabel("training step (batch 8)")
+    ax.set_ylabel("test EPE (px)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def add_time(runs: Path, stage: str, seconds: float) -> dict:
     """Wall seconds per stage summed over every invocation (reruns skip finished work)."""
     path = runs / "study_times.json"
@@ -221,15 +276,19 @@ def main(argv=None) -> int:
     command = "nice -n 10 .venv/bin/python bench/results_flow.py " + " ".join(shlex.quote(x) for x in (argv or sys.argv[1:]))
 
     # 1. data (skips finished pairs)
+    if a.report_only:
+        a.measure_steps = 0
     t = time.time()
-    miburi("data", "chairs", "--out", a.data, "--pairs", str(a.pairs), "--size", a.size, "--seed", str(a.seed + 1),
-           "--test-fraction", str(a.test_fraction), "--quiet")
-    add_time(runs, "data", time.time() - t)
+    if not a.report_only:
+        miburi("data", "chairs", "--out", a.data, "--pairs", str(a.pairs), "--size", a.size, "--seed", str(a.seed + 1),
+               "--test-fraction", str(a.test_fraction), "--quiet")
+        add_time(runs, "data", time.time() - t)
 
     # 2. throughput probe (pairs/s of each model's real training step, data and augmentation included)
     t = time.time()
     rates = {m: probe(m, a, runs) for m in models} if a.measure_steps else {}
-    add_time(runs, "probe", time.time() - t)
+    if rates:
+        add_time(runs, "probe", time.time() - t)
     if rates:
         per_step = sum(a.batch / r for r in rates.values() if r)
         print(f"probe: {', '.join(f'{m} {r:.1f}' for m, r in rates.items() if r)} pairs/s; "
@@ -239,14 +298,14 @@ def main(argv=None) -> int:
 
     # 3. training (each resumes; finished runs are skipped)
     failures = {}
-    for m in models:
+    for m in models if not a.report_only else []:
         out = runs / m
         t = time.time()
         try:
             miburi("flow", "train", "--model", m, "--width", str(a.width), "--dataset", f"chairs:{a.data}:train",
-                   "--val", f"chairs:{a.data}:test", "--val-limit", "20", "--steps", str(a.steps), "--batch", str(a.batch),
-                   "--crop", a.crop, "--schedule", "scaled", "--seed", str(a.seed), "--val-every", str(max(1, a.steps // 3)),
-                   "--log-every", "25", "--ckpt-every", "100", "--out", str(out), "--quiet",
+                   "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--steps", str(a.steps), "--batch", str(a.batch),
+                   "--crop", a.crop, "--schedule", "scaled", "--lr", str(a.lr), "--seed", str(a.seed),
+                   "--val-every", str(a.val_every), "--stop-at", str(a.stop_at), "--out", str(out), "--quiet",
                    *(["--resume"] if (out / "last.ckpt").exists() else []), log=runs / f"{m}.log")
         except RuntimeError as exc:
             failures[m] = str(exc)
@@ -269,7 +328,10 @@ def main(argv=None) -> int:
 
     cards = {m: read_card(runs / m / "model.safetensors") for m in rows if m in models}
     some = next(iter(cards.values()), {})
-    wall = time.time() - t0
+    curve = {m: c for m, c in curves(runs, models).items() if c}
+    step = common_step(curve)
+    at = {m: c[step] for m, c in curve.items()} if step else None
+    miles = ", ".join(str(round(f * a.steps)) for f in (1 / 2, 2 / 3, 5 / 6))
     lines = [
         "## Optical flow: Table III at CPU scale", "",
         f"Command: `{command.strip()}` (resumable; `make results-flow`). Date {dt.date.today().isoformat()}, "
@@ -280,36 +342,54 @@ def main(argv=None) -> int:
         f"Data: {a.pairs} generated FlyingChairs-style pairs at {w}x{h} (Chairs is 512x384; motion scales with the "
         f"frame), split {1 - a.test_fraction:.0%} train / {a.test_fraction:.0%} test by the split file. Sintel is not "
         "available here, so Table III's Sintel columns are absent.", "",
-        f"Training (identical for every network): width {a.width:g}, {a.steps} steps of batch {a.batch} "
-        f"({a.steps * a.batch} pairs seen), crop {a.crop}, Adam lr 1e-4 with S_short's halvings scaled to the run "
-        f"(at {', '.join(str(round(f * a.steps)) for f in (1 / 2, 2 / 3, 5 / 6))}), FlowNet augmentation, multi-scale "
-        f"EPE loss, precision {some.get('precision', '?')}, seed {a.seed}.", "",
-        f"| Method | {col} EPE | boundary EPE | params | s per pair @ {w}x{h} | train pairs/s |",
-        "|---|---|---|---|---|---|",
+        f"Training (identical for every network): width {a.width:g}, one schedule of {a.steps} steps of batch {a.batch}, "
+        f"crop {a.crop}, Adam lr {a.lr:g} halved at {miles} (S_short's fractions), FlowNet augmentation, multi-scale "
+        f"EPE loss, precision {some.get('precision', '?')}, seed {a.seed}, one torch thread. Each run is spent in "
+        f"slices (`--stop-at`, this time {a.stop_at}); the learning rate is the same for every network up to step "
+        f"{round(a.steps / 2)}, so validation EPE at a shared step is an equal-budget comparison.", "",
+        f"| Method | EPE @ step {step or '-'} (equal budget) | steps trained | {col} EPE | boundary EPE | params | "
+        f"s per pair @ {w}x{h} | train pairs/s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for k, r in rows.items():
         rate = cards.get(k, {}).get("pairs_per_s")
-        lines.append(f"| {r['method']} | {r[col]:.2f} | {r.get(col + ' boundary', float('nan')):.2f} | "
+        eq = f"{at[k]:.2f}" if at and k in at else "-"
+        trained = str(cards[k]["steps"]) if k in cards else "-"
+        lines.append(f"| {r['method']} | {eq} | {trained} | {r[col]:.2f} | {r.get(col + ' boundary', float('nan')):.2f} | "
                      f"{r['params'] / 1e6:.2f}M | {r['seconds']:.3f} | {f'{rate:.1f}' if rate else '-'} |"
                      .replace("| 0.00M |", "| - |"))
     threads = next(iter(rows.values()), {}).get("_threads", "?")
-    lines += ["", f"EPE over valid pixels of all test pairs; boundary = within 2 px of a flow jump > 1 px. "
+    lines += ["", f"Equal budget: validation EPE on the whole test split, logged during training (bf16 forward) at step "
+              f"{step}. The other columns evaluate each network's latest exported weights ({col}; fp32) at the steps "
+              f"listed. EPE over valid pixels of all test pairs; boundary = within 2 px of a flow jump > 1 px. "
               f"s = median of {a.repeats} forwards of one {w}x{h} pair after 2 warm-up, CPU, {threads} torch threads "
               f"(classical methods: OpenCV on the same CPU); 1-min load average during measurement was "
               + ", ".join(f"{r.get('_load', 0):.1f}" for r in rows.values()) + ".", ""]
+    if curve:
+        lines += ["Validation EPE by step (the curves of the figure below):", "",
+                  "| step | " + " | ".join(curve) + " |", "|---" * (len(curve) + 1) + "|"]
+        for st in sorted(set().union(*curve.values())):
+            if st <= max(step or 0, a.stop_at):
+                lines.append(f"| {st} | " + " | ".join(f"{c[st]:.2f}" if st in c else "-" for c in curve.values()) + " |")
+        lines += ["", "![training curves](img/flow_training_curves.png)", ""]
     if rates:
         lines += ["Throughput probe before training (pairs/s, data loading and augmentation included): "
                   + ", ".join(f"{m} {r:.1f}" for m, r in rates.items() if r) + ".", ""]
     if failures:
         lines += ["Failed runs: " + "; ".join(f"{m}: {e}" for m, e in failures.items()), ""]
-    lines += ["Paper claims (Chairs) checked at this scale:", "", *claims(rows, col), "",
-              f"Caveat: {a.steps} steps of batch {a.batch} are {a.steps * a.batch / (600_000 * 8):.2%} of the pairs S_short "
+    lines += [f"Paper claims (Chairs) checked at this scale, on the equal-budget EPE at step {step}:", "",
+              *claims(rows, col, at), "",
+              f"Caveat: {step} steps of batch {a.batch} are {(step or 0) * a.batch / (600_000 * 8):.2%} of the pairs S_short "
               f"shows a network, at width {a.width:g} (params in the table), on a generated stand-in for Chairs: "
               "the networks are far from converged, and the ranking of architectures may change with the full "
               "schedule. The paper's numbers are not expected here; what can be checked is the direction of each claim.", "",
               "![speed vs accuracy](img/flow_speed_accuracy.png)"]
+    refs = {k: rows[k][col] for k in ("zero", "dis-medium", "tvl1") if k in rows}
+    if curve:
+        plot_curves(curve, {rows[k]["method"]: v for k, v in refs.items()}, docs / "img" / "flow_training_curves.png",
+                    f"test EPE during training (width {a.width:g}, lr {a.lr:g}, {a.steps}-step schedule)")
     plot(rows, col, docs / "img" / "flow_speed_accuracy.png",
-         f"{col}: EPE vs CPU time per pair ({w}x{h}, width {a.width:g}, {a.steps} steps)")
+         f"{col}: EPE vs CPU time per pair ({w}x{h}, width {a.width:g}, latest weights)")
     write_section(docs / "results.md", "\n".join(lines))
     from miburi.flow.report import write_report
 
@@ -318,7 +398,7 @@ def main(argv=None) -> int:
                   "machine": next(iter(rows.values()), {}).get("_machine", "?"), "date": dt.date.today().isoformat()},
                  docs / "results_flow")
     print(f"wrote {docs / 'results.md'}, {docs / 'results_flow.md'}, {docs / 'results_flow.csv'} and "
-          f"{docs / 'img' / 'flow_speed_accuracy.png'} in {wall / 60:.1f} min", flush=True)
+          f"{docs / 'img' / 'flow_speed_accuracy.png'} in {(time.time() - t0) / 60:.1f} min", flush=True)
     return 1 if failures else 0
 
 

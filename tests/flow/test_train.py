@@ -144,6 +144,25 @@ def test_kill_minus_nine_then_resume_continues_at_the_checkpoint_step(chairs, tm
     assert (out / "model.safetensors").exists()
 
 
+def test_stop_at_pauses_exports_and_resume_finishes_the_same_schedule(chairs, tmp_path):
+    out = tmp_path / "paused"
+    argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
+            "--val", f"chairs:{chairs}:test", "--val-limit", "2", "--steps", "8", "--batch", "4", "--crop", "64x96",
+            "--workers", "0", "--log-every", "1", "--ckpt-every", "100", "--val-every", "100", "--threads", "1",
+            "--lr", "1e-3", "--out", str(out), "--quiet"]
+    assert main([*argv, "--stop-at", "5"]) == 0
+    assert load_checkpoint(out / "last.ckpt")["step"] == 5
+    card = json.loads((out / "model.json").read_text())
+    assert card["steps"] == 5 and card["epe"] is not None  # usable weights at the pause point
+    assert main([*argv[:2], "--out", str(out), "--resume", "--stop-at", "5", "--quiet"]) == 0  # nothing to do
+    assert [r["step"] for r in log_lines(out) if "loss" in r] == [1, 2, 3, 4, 5]
+    assert main([*argv[:2], "--out", str(out), "--resume", "--quiet"]) == 0
+    assert [r["step"] for r in log_lines(out) if "loss" in r] == list(range(1, 9))
+    assert json.loads((out / "model.json").read_text())["steps"] == 8
+    lrs = {r["step"]: r["lr"] for r in log_lines(out) if "lr" in r}
+    assert lrs[4] == lrs[1] and lrs[8] < lrs[1]  # the 8-step schedule's halvings, not a 5-step one's
+
+
 def test_nan_loss_stops_with_a_message_and_keeps_the_last_good_checkpoint(chairs, tmp_path, monkeypatch):
     from miburi.flow.train import module
 

@@ -57,6 +57,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="run folder: last.ckpt, log.jsonl, model.safetensors + .json")
     p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
                    help="continue OUT/last.ckpt (or CKPT) with the same data order")
+    p.add_argument("--stop-at", type=_positive_int, metavar="STEP",
+                   help="pause after STEP (checkpointed, weights exported); --resume continues the same schedule")
     p.add_argument("--threads", type=_positive_int, help="torch CPU threads (default: all cores; 1 is steadier on a shared machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
@@ -104,7 +106,7 @@ def cmd_train(args) -> int:
 
         values["workers"] = default_workers()
     cfg = TrainConfig(out=args.out, progress=not args.quiet, **values)
-    card = train(cfg, resume=args.resume or False, explicit=explicit)
+    card = train(cfg, resume=args.resume or False, explicit=explicit, stop_at=args.stop_at)
     if card:
         epe = f", validation EPE {card['epe']:.3f}" if card.get("epe") is not None else ""
         print(f"{args.out}/model.safetensors: {card['model']} width {card['width']:g}, {card['steps']} steps{epe}")

@@ -60,11 +60,14 @@ def _quiet_lightning() -> None:
     warnings.filterwarnings("ignore", message=r".*`training_step` returned `None`.*")
 
 
-def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | None = None) -> dict:
+def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | None = None,
+          stop_at: int | None = None) -> dict:
     """Train (or continue) a run; returns the model card of the exported weights.
 
     `resume`: True continues OUT/last.ckpt if present, a path continues that checkpoint.
     `explicit`: the config fields the caller set (None: all); others come from the checkpoint.
+    `stop_at`: pause after this step (checkpointed and exported, the schedule unchanged), so a
+    long schedule can be spent in slices across sessions and compared at equal steps.
     """
     out = cfg.out_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -83,13 +86,17 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
         raise MiburiError(f"{last}: no checkpoint to resume; a new run needs --model and --dataset")
     schedule = make_schedule(cfg.schedule, lr=cfg.lr, steps=cfg.steps)
     start = int(ckpt["step"]) if ckpt else 0
+    if stop_at is not None and stop_at < 1:
+        raise MiburiError(f"--stop-at must be at least 1, got {stop_at}")
+    stop = min(stop_at, schedule.steps) if stop_at else schedule.steps
+    if start >= stop and stop < schedule.steps:
+        print(f"{out}: already at step {start} (pause point {stop} of {schedule.steps}); nothing to do", file=sys.stderr)
+        return _export_pause(out, last, cfg) if not (out / MODEL_FILE).exists() else _card(out)
     if start >= schedule.steps:
         if not (out / MODEL_FILE).exists():
             return export_checkpoint(ckpt_path, out / MODEL_FILE)
         print(f"{out}: already trained for {start} steps; nothing to do", file=sys.stderr)
-        from miburi.flow.weights import read_card
-
-        return read_card(out / MODEL_FILE)
+        return _card(out)
     try:
         augment = AugmentConfig.preset(cfg.augment)
     except ValueError as exc:
@@ -110,11 +117,12 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
         module.next_step = start
         truncate_log(out / "log.jsonl", before_step=start)
     data = FlowDataModule(train_set, batch=cfg.batch, crop_hw=cfg.crop, augment=augment, seed=cfg.seed,
-                          start=start, stop=schedule.steps, workers=cfg.workers)
+                          start=start, stop=stop, workers=cfg.workers)
     bf16 = precision.startswith("bf16")
-    monitor = TrainMonitor(cfg, val_set=val_set, stop=schedule.steps, prior=ckpt or {}, bf16=bf16)
+    monitor = TrainMonitor(cfg, val_set=val_set, stop=stop, prior=ckpt or {}, bf16=bf16)
     print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}, {count_params(module.model) / 1e6:.2f}M params) "
-          f"on {cfg.dataset} ({len(train_set)} pairs): steps {start}..{schedule.steps} ({cfg.schedule}, lr {cfg.lr:g}, "
+          f"on {cfg.dataset} ({len(train_set)} pairs): steps {start}..{stop}"
+          f"{f' of {schedule.steps}' if stop < schedule.steps else ''} ({cfg.schedule}, lr {cfg.lr:g}, "
           f"halved at {list(schedule.milestones)}), batch {cfg.batch}, crop {cfg.crop[0]}x{cfg.crop[1]}, "
           f"{precision}, {accel}, out {out}", file=sys.stderr)
     _quiet_lightning()
@@ -135,6 +143,9 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
                           f"(step {_saved_step(last)}); try a lower --lr or check the data") from None
     if not trainer.is_global_zero:
         return {}
+    if stop < schedule.steps and module.next_step >= stop:
+        print(f"{out}: paused at step {module.next_step} of {schedule.steps}; continue with --resume", file=sys.stderr)
+        return _export_pause(out, last, cfg, val_set=val_set)
     if module.next_step < schedule.steps:
         raise MiburiError(f"training stopped at step {module.next_step} of {schedule.steps}; continue with --resume")
     epe = None
@@ -144,6 +155,26 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     if monitor.skipped:
         print(f"miburi: warning: {monitor.skipped} unreadable samples were skipped", file=sys.stderr)
     return card
+
+
+def _card(out: Path) -> dict:
+    from miburi.flow.weights import read_card
+
+    return read_card(out / MODEL_FILE)
+
+
+def _export_pause(out: Path, last: Path, cfg: TrainConfig, *, val_set=None) -> dict:
+    """Weights of a paused run, usable by every command (the card's `steps` says how far it got)."""
+    if val_set is None and cfg.val:
+        _, val_set = _datasets(cfg)
+    epe = validate(_model_of(last), val_set, limit=cfg.val_limit, bf16=False) if val_set is not None else None
+    return export_checkpoint(last, out / MODEL_FILE, epe=epe, epe_dataset=cfg.val)
+
+
+def _model_of(path: Path):
+    from miburi.flow.train.export import model_from_checkpoint
+
+    return model_from_checkpoint(load_checkpoint(path), path)
 
 
 def _saved_step(path: Path) -> str:
