@@ -83,3 +83,16 @@ def test_grey_input_and_bad_shapes(pair):
         method(img1[:1], img2[:1, :, :50])
     with pytest.raises(MiburiError, match="threads"):
         create_classical("tvl1", threads=-1)
+
+
+def test_dis_results_do_not_depend_on_what_ran_before():
+    """OpenCV's DIS shrinks its patch size for good on a small frame; reused solvers must not carry that."""
+    rng = np.random.default_rng(3)
+    a = rng.integers(0, 255, (64, 96, 3), dtype=np.uint8)
+    b = np.roll(a, 2, axis=1)
+    to = lambda x: torch.from_numpy(x).permute(2, 0, 1)[None].float() / 255  # noqa: E731
+    method = create_classical("dis-fast")
+    before = method(to(a), to(b))["flow"]
+    tiny = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
+    method(to(tiny), to(tiny))
+    assert torch.equal(method(to(a), to(b))["flow"], before)

@@ -85,11 +85,16 @@ _LOCAL = threading.local()  # per-thread solver instances: OpenCV's are not thre
 def _dis(preset: int) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     def run(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # a reused instance keeps its pyramid buffers: 12 ms instead of 21 ms per 320x240 pair
-        # here; calc() is given no initial flow, so nothing carries over between pairs
+        # here. One instance per frame size: on a frame too small for its patch size and scales,
+        # calc() shrinks them for good, so an instance shared across sizes would change later
+        # results. calc() is given no initial flow, so nothing else carries over between pairs.
         cache = _LOCAL.__dict__.setdefault("dis", {})
-        if preset not in cache:
-            cache[preset] = cv2.DISOpticalFlow_create(preset)
-        return cache[preset].calc(a, b, None)
+        key = (preset, a.shape)
+        if key not in cache:
+            if len(cache) >= 8:  # data sets of many sizes: keep the newest few
+                cache.pop(next(iter(cache)))
+            cache[key] = cv2.DISOpticalFlow_create(preset)
+        return cache[key].calc(a, b, None)
     return run
 
 
@@ -103,6 +108,12 @@ _REGISTRY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     **{name: _dis(preset) for name, preset in _DIS_PRESETS.items()},
     "zero": _zero,
 }
+
+
+def solve_pair(method: ClassicalFlow, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(H,W,2) float32 flow of two uint8 grey frames: the module's per-pair step, for callers
+    that already hold grey frames (miburi.flow.frames)."""
+    return _REGISTRY[method.name](a, b)
 
 
 def list_classical() -> list[str]:

@@ -20,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 from miburi.errors import DataError, MiburiError
+from miburi.flow.frames import pair_flow
 from miburi.gesture.data.base import GestureDataset, VideoItem
 from miburi.gesture.data.video import Size, iter_frames, probe_video
 from miburi.gesture.flowcache import ClipWriter, clear_clip, clip_dir, read_marker
@@ -56,10 +57,6 @@ def _log(out: Path, record: dict) -> None:
         fh.write(json.dumps(record, sort_keys=True) + "\n")
 
 
-def _to_tensor(frames: list[np.ndarray], device: torch.device) -> torch.Tensor:
-    return torch.from_numpy(np.stack(frames)).to(device).permute(0, 3, 1, 2).float().div_(255.0)
-
-
 def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, method_name: str,
                  size: Size | None = (340, 256), fmt: str = "jpg", batch: int = 8,
                  device: str | torch.device = "cpu", tags: dict | None = None) -> dict:
@@ -77,9 +74,8 @@ def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, m
     def run(buf: list[np.ndarray]) -> None:
         nonlocal t_flow, t_write
         t0 = time.perf_counter()
-        x = _to_tensor(buf, device)
         with torch.inference_mode():
-            flow = method(x[:-1], x[1:])["flow"].float().cpu().numpy()
+            flow = pair_flow(method, np.stack(buf), np.arange(len(buf) - 1), batch=batch, device=device).cpu().numpy()
         t1 = time.perf_counter()
         writer.write(flow)
         t_write += time.perf_counter() - t1

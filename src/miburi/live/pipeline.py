@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from miburi.errors import MiburiError
+from miburi.flow.frames import pair_flow
 
 from .decisions import Decision, Spotter
 from .recognizer import WindowRecognizer
@@ -74,7 +75,7 @@ class Pipeline:
 
     # -- flow ------------------------------------------------------------------------------
     def _flow_loop(self) -> None:
-        prev: tuple[Frame, torch.Tensor] | None = None
+        prev: tuple[Frame, np.ndarray] | None = None
         t_start = time.monotonic()
         try:
             for n, frame in enumerate(self.stream):
@@ -82,11 +83,11 @@ class Pipeline:
                     break
                 self.stats.count("frames")
                 with self.stats.time("flow"):
-                    img = _tensor(frame.image, self.flow_size)
+                    img = _resized(frame.image, self.flow_size)
                     flow, dt = None, frame.t - prev[0].t if prev is not None else 0.0
                     if prev is not None and 0 < dt <= MAX_GAP:
                         with torch.inference_mode():
-                            flow = self.flow(prev[1], img)["flow"][0].float().numpy()
+                            flow = pair_flow(self.flow, np.stack([prev[1], img]), [0], workers=1)[0].numpy()
                     elif prev is not None:
                         self.stats.count("unpaired_frames")
                     prev = (frame, img)
@@ -214,9 +215,9 @@ class Pipeline:
         self.stream.close()
 
 
-def _tensor(image: np.ndarray, size: tuple[int, int]) -> torch.Tensor:
-    """uint8 RGB -> (1,3,h,w) [0,1] at the flow size (area-averaged when shrinking)."""
+def _resized(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """uint8 RGB at the flow size (area-averaged when shrinking); flow methods take it as is."""
     if (image.shape[1], image.shape[0]) != size:
         shrink = size[0] * size[1] < image.shape[0] * image.shape[1]
         image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float().div_(255.0)
+    return np.ascontiguousarray(image)

@@ -7,14 +7,13 @@ import numpy as np
 import torch
 
 from miburi.errors import DataError
+from miburi.flow.frames import frames_tensor, pair_flow
+
+__all__ = ["compute_flow", "eval_stacks", "frames_tensor", "stack_fields"]
 
 from .sampling import snippet_fields, eval_offsets
 
 
-def frames_tensor(frames: np.ndarray | torch.Tensor, device: torch.device | str = "cpu") -> torch.Tensor:
-    """uint8 (..., H, W, 3) RGB -> float (..., 3, H, W) in [0,1], the flow methods' input."""
-    t = torch.as_tensor(np.ascontiguousarray(frames) if isinstance(frames, np.ndarray) else frames).to(device)
-    return t.movedim(-1, -3).float().div_(255.0)
 
 
 def compute_flow(method: torch.nn.Module, img1: torch.Tensor, img2: torch.Tensor, *, batch: int = 16) -> torch.Tensor:
@@ -34,7 +33,7 @@ def stack_fields(fields: torch.Tensor, index: torch.Tensor | np.ndarray) -> torc
 
 
 def eval_stacks(method: torch.nn.Module, frames: np.ndarray, *, snippets: int, length: int,
-                batch: int = 16, device: str | torch.device = "cpu") -> torch.Tensor:
+                batch: int = 16, device: str | torch.device = "cpu", workers: int | None = None) -> torch.Tensor:
     """(snippets, 2L, H, W) flow stacks of a clip's evenly spaced snippets. Only the fields the
     snippets use are computed (each once), which is all of a short clip and a fraction of a long one."""
     if frames.ndim != 4 or frames.shape[-1] != 3:
@@ -44,6 +43,5 @@ def eval_stacks(method: torch.nn.Module, frames: np.ndarray, *, snippets: int, l
         raise DataError(f"a clip of {frames.shape[0]} frame(s) has no motion; recognition needs >= 2 frames")
     index = snippet_fields(eval_offsets(n, snippets, length=length), n, length=length)
     needed, inverse = np.unique(index, return_inverse=True)
-    fields = compute_flow(method, frames_tensor(frames[needed], device), frames_tensor(frames[needed + 1], device),
-                          batch=batch)
+    fields = pair_flow(method, frames, needed, batch=batch, device=device, workers=workers)
     return stack_fields(fields, inverse.reshape(index.shape))
