@@ -9,7 +9,7 @@ from miburi.bench.timing import measure
 from miburi.cli.main import main
 from miburi.errors import MiburiError
 
-TINY = ["bench", "--models", "flownets@0.25", "--deployed", "flownets@0.25", "--sizes", "96x64",
+TINY = ["bench", "--models", "flownets@0.25", "--deployed", "flownets@0.25", "--zoo", "spynet@0.25", "--sizes", "96x64",
         "--configs", "fp32:eager,bf16:eager", "--classical", "dis-ultrafast", "--train-size", "96x64",
         "--train-steps", "1", "--repeats", "2", "--warmup", "1", "--matmul-n", "128", "--plot-size", "96x64"]
 
@@ -23,7 +23,10 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
     assert main(argv) == 0
     doc = json.loads(out.read_text())
     assert {"fp32_gflops", "bf16_gflops", "copy_gbps"} <= set(doc["ceilings"])
-    assert len(doc["flow"]) == 2
+    focus = [r for r in doc["flow"] if r["model"] == "flownets"]
+    zoo = [r for r in doc["flow"] if r["model"] == "spynet"]
+    assert len(focus) == 2 and len(doc["flow"]) == 3  # the zoo network: one config only
+    assert zoo[0]["backend"] == "eager" and zoo[0]["width"] == 0.25
     for row in doc["flow"]:
         assert {"model", "width", "size", "precision", "backend", "ms_median", "gflops", "ratio_to_ceiling",
                 "params", "ms_p95", "fps", "rel_err_vs_fp32"} <= set(row), row
@@ -151,3 +154,15 @@ def test_recognition_uses_the_shipped_tsn_for_every_flow(monkeypatch, tmp_path):
     assert [(r["pipeline"], r["tsn"], r["flow_weights"], r["flow_size"], r["pool"]) for r in rows] == [
         ("tsn/dis-medium", "shipped", None, "64x48", 1), ("tsn/flownets@0.25", "shipped", "untrained", "64x48", 1)]
     assert "TSN untrained" not in recognition.markdown(rows, ctx)
+
+
+def test_default_zoo_is_every_network_at_width_one_and_the_deployed_width():
+    from miburi.cli.bench import build_config
+    from miburi.cli.main import build_parser
+    from miburi.flow.models import list_models
+
+    cfg = build_config(build_parser().parse_args(["bench"]))
+    assert set(cfg.zoo) == {(m, w) for m in list_models() for w in (1.0, 0.5)}
+    assert cfg.zoo_configs == [("bf16", "eager")] and ("flownets", 1.0) in cfg.models
+    assert build_config(build_parser().parse_args(["bench", "--quick"])).zoo == []
+    assert build_config(build_parser().parse_args(["bench", "--zoo", "none"])).zoo == []

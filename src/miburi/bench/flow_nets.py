@@ -32,6 +32,13 @@ def available_configs(configs: list[tuple[str, str]], log) -> list[tuple[str, st
     return keep
 
 
+def _cpu_configs(configs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """bf16 rows become fp32 on a CPU without bf16 units (bf16 would be emulated, not fast)."""
+    from miburi.flow.precision import cpu_has_bf16
+
+    return configs if cpu_has_bf16() else list(dict.fromkeys(("fp32", b) for _, b in configs))
+
+
 def _row(ctx: Context, model, name: str, width: float, size, flops: float, ref, prepared, precision, backend) -> dict:
     w, h = size
     x1, x2 = bench_pair(w, h, ctx.config.seed)
@@ -61,10 +68,13 @@ def _row(ctx: Context, model, name: str, width: float, size, flops: float, ref, 
 def run(ctx: Context) -> list[dict]:
     cfg = ctx.config
     configs = available_configs(cfg.configs, ctx.log)
-    # the deployed network always, and last: its compiled graphs stay alive for the profile
-    nets = [n for n in dict.fromkeys(cfg.models) if n != cfg.deployed] + [cfg.deployed]
+    zoo_configs = available_configs(_cpu_configs(cfg.zoo_configs), ctx.log)
+    # the zoo first (one config each), then the focus networks, the deployed one last: its
+    # compiled graphs stay alive for the profile
+    focus = [n for n in dict.fromkeys(cfg.models) if n != cfg.deployed] + [cfg.deployed]
+    zoo = [n for n in dict.fromkeys(cfg.zoo) if n not in focus]
     rows = []
-    for name, width in nets:
+    for name, width in zoo + focus:
         torch._dynamo.reset()  # drop the previous network's compiled graphs (and their frozen weights)
         torch.manual_seed(cfg.seed)
         model = create_model(name, width=width).eval()
@@ -73,7 +83,7 @@ def run(ctx: Context) -> list[dict]:
             flops[(w, h)] = count_flops(model, height=h, width=w)
             with torch.inference_mode():
                 refs[(w, h)] = model(*bench_pair(w, h, cfg.seed))["flow"]
-        for precision, backend in configs:
+        for precision, backend in configs if (name, width) in focus else zoo_configs:
             prepared = prepare(model, precision=precision, backend=backend)
             for size in cfg.sizes:
                 row = _row(ctx, model, name, width, size, flops[size], refs[size], prepared, precision, backend)

@@ -34,6 +34,10 @@ class BenchConfig:
     models: list[Net] = field(default_factory=lambda: [("flownets", 1.0), ("flownets", 0.5),
                                                        ("attflownext32", 1.0), ("attflownext32", 0.5)])
     deployed: Net = ("attflownext32", 0.5)
+    # every other network of the zoo, timed in one config only (all configs x all nets would
+    # not fit the 15-minute budget; `models` and `deployed` get every config)
+    zoo: list[Net] = field(default_factory=list)
+    zoo_configs: list[tuple[str, str]] = field(default_factory=lambda: [("bf16", "eager")])
     sizes: list[Size] = field(default_factory=lambda: [(320, 240), (512, 384), (640, 480)])
     configs: list[tuple[str, str]] = field(default_factory=lambda: [
         ("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile"), ("fp32", "onnxruntime")])
@@ -55,7 +59,7 @@ class BenchConfig:
     @classmethod
     def quick_config(cls, **overrides) -> "BenchConfig":
         """< 2 minutes: the deployed network only, at 320x240; compiled but not exported."""
-        base = dict(quick=True, models=[], sizes=[(320, 240)],
+        base = dict(quick=True, models=[], zoo=[], sizes=[(320, 240)],
                     configs=[("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile")],
                     train_steps=1, repeats=5, warmup=1, max_seconds=2.0, matmul_n=1536, matmul_repeats=3)
         base.update(overrides)

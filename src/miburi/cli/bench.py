@@ -17,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--json", metavar="F", help="write all results as JSON")
     p.add_argument("--md", metavar="F", help="also write the Markdown report to F (always printed)")
     p.add_argument("--models", help="'all' or NAME[@WIDTH],... (default flownets,attflownext32 at --widths)")
+    p.add_argument("--zoo", help="other networks timed in one config (bf16 eager): 'all' (default: the whole zoo "
+                   "at width 1 and the deployed width), 'none', or NAME[@WIDTH],...")
     p.add_argument("--widths", default="1.0,0.5", help="widths for --models given without @ (default 1.0,0.5)")
     p.add_argument("--deployed", default="attflownext32@0.5", help="the deployed network NAME@WIDTH, always "
                    "benchmarked and profiled (default attflownext32@0.5)")
@@ -89,6 +91,9 @@ def build_config(args):
         over["models"] = _models(args.models, widths)
     elif not args.quick:
         over["models"] = _models("flownets,attflownext32", widths)
+    zoo = (args.zoo or ("none" if args.quick else "all")).strip().lower()
+    if zoo != "none":
+        over["zoo"] = _models(zoo, sorted({1.0, over["deployed"][1]}))
     if args.sizes:
         over["sizes"] = [parse_size(s) for s in args.sizes.split(",") if s.strip()]
     if args.configs:

@@ -41,6 +41,8 @@ class Recognizer:
             raise MiburiError(f"snippets must be >= 1, got {self.snippets}")
         self.device = torch.device(device)
         self.tsn, self.flow = tsn.to(self.device).eval(), flow.to(self.device).eval()
+        if self.device.type == "cpu":  # oneDNN's convolutions in NHWC: half the TSN's time here
+            self.tsn = self.tsn.to(memory_format=torch.channels_last)
         self.classes: list[str] = list(card["classes"])
         self.flow_size = tuple(int(v) for v in card["flow"]["size"])  # (W, H)
         self.input_size, self.length = int(card["input_size"]), int(card["length"])

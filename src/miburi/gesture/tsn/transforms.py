@@ -69,7 +69,8 @@ def compensate_camera(x: torch.Tensor, *, iters: int = 3, samples: int = 600) ->
         for _ in range(max(1, iters)):
             atw = a.T[None] * weight[:, None, :]  # (N, 3, P)
             coef = torch.linalg.solve(atw @ a + eye, atw @ f)  # (N, 3, 2)
-            res = (f - a @ coef).norm(dim=-1)  # (N, P)
+            d = f - a @ coef  # (N, P, 2); the norm written out: .norm(dim=-1) over 2 is ~30x slower on CPU
+            res = torch.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])  # (N, P)
             sigma = 1.4826 * res.median(dim=1, keepdim=True).values + 0.01
             weight = (res < 3.0 * sigma).float()
         cam = torch.einsum("kp,nkc->ncp", basis.reshape(3, -1), coef).reshape(*x.shape)
