@@ -33,13 +33,16 @@ test: $(STAMP) ros browser
 clean:
 	rm -rf out .pytest_cache
 
-# The CPU-scale flow study of docs/results.md (resumable; ~85 min on 2 shared cores)
+# Every speed figure of docs/performance.md (< 15 min on this 2-core machine; --quick < 2 min)
 bench: $(STAMP)
-	$(BIN)/miburi bench --json out/bench/bench.json --md out/bench/bench.md
+	$(BIN)/miburi bench --json out/bench/bench.json --md out/bench/bench.md \
+	  --accuracy docs/results_flow_epe.json --plot out/bench/speed_accuracy.png
 
 bench-quick: $(STAMP)
 	$(BIN)/miburi bench --quick --json out/bench/quick.json --md out/bench/quick.md
 
+# The CPU-scale flow study of docs/results.md (resumable, one torch thread; each --stop-at slice
+# of the five networks takes hours here: see the command's time in docs/results.md)
 results-flow: $(STAMP)
 	nice -n 10 $(BIN)/python bench/results_flow.py --threads 1
 

@@ -166,3 +166,13 @@ def test_default_zoo_is_every_network_at_width_one_and_the_deployed_width():
     assert cfg.zoo_configs == [("bf16", "eager")] and ("flownets", 1.0) in cfg.models
     assert build_config(build_parser().parse_args(["bench", "--quick"])).zoo == []
     assert build_config(build_parser().parse_args(["bench", "--zoo", "none"])).zoo == []
+
+
+def test_networks_with_an_accuracy_value_are_timed_for_the_plot(tmp_path):
+    from miburi.cli.bench import build_config
+    from miburi.cli.main import build_parser
+
+    acc = tmp_path / "acc.json"
+    acc.write_text(json.dumps({"values": {"flownets@0.25": 3.0, "dis-medium": 2.3}}))
+    cfg = build_config(build_parser().parse_args(["bench", "--zoo", "none", "--accuracy", str(acc)]))
+    assert cfg.zoo == [("flownets", 0.25)]

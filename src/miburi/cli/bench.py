@@ -94,6 +94,13 @@ def build_config(args):
     zoo = (args.zoo or ("none" if args.quick else "all")).strip().lower()
     if zoo != "none":
         over["zoo"] = _models(zoo, sorted({1.0, over["deployed"][1]}))
+    if args.accuracy:  # the networks with a value are timed too, so each has a point on the plot
+        from miburi.bench.plot import read_accuracy
+        from miburi.flow.models import list_models
+
+        _, values = read_accuracy(args.accuracy)
+        named = [n for key in values if key.partition("@")[0] in list_models() for n in _net(key)]
+        over["zoo"] = list(dict.fromkeys(over.get("zoo", []) + named))
     if args.sizes:
         over["sizes"] = [parse_size(s) for s in args.sizes.split(",") if s.strip()]
     if args.configs:
