@@ -23,10 +23,12 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
     assert main(argv) == 0
     doc = json.loads(out.read_text())
     assert {"fp32_gflops", "bf16_gflops", "copy_gbps"} <= set(doc["ceilings"])
-    focus = [r for r in doc["flow"] if r["model"] == "flownets"]
+    focus = [r for r in doc["flow"] if r["model"] == "flownets" and r["batch"] == 1]
+    batched = [r for r in doc["flow"] if r["batch"] == 16]  # the deployed network, a clip's pairs at a time
     zoo = [r for r in doc["flow"] if r["model"] == "spynet"]
-    assert len(focus) == 2 and len(doc["flow"]) == 3  # the zoo network: one config only
+    assert len(focus) == 2 and len(batched) == 2 and len(zoo) == 1  # the zoo network: one config only
     assert zoo[0]["backend"] == "eager" and zoo[0]["width"] == 0.25
+    assert all(r["model"] == "flownets" and r["gflops"] == focus[0]["gflops"] for r in batched)  # per pair
     for row in doc["flow"]:
         assert {"model", "width", "size", "precision", "backend", "ms_median", "gflops", "ratio_to_ceiling",
                 "params", "ms_p95", "fps", "rel_err_vs_fp32"} <= set(row), row

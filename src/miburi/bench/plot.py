@@ -37,7 +37,7 @@ def points(results: dict, values: dict[str, float], *, size: str) -> list[dict]:
     """The fastest successful row of each method at `size` that has a value."""
     best: dict[str, dict] = {}
     for row in [*(results.get("flow") or []), *(results.get("classical") or [])]:
-        if row.get("size") != size or "ms_median" not in row or _key(row) not in values:
+        if row.get("size") != size or "ms_median" not in row or _key(row) not in values or row.get("batch", 1) != 1:
             continue
         k = _key(row)
         if k not in best or row["ms_median"] < best[k]["ms_median"]:

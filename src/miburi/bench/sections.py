@@ -38,6 +38,7 @@ class BenchConfig:
     # not fit the 15-minute budget; `models` and `deployed` get every config)
     zoo: list[Net] = field(default_factory=list)
     zoo_configs: list[tuple[str, str]] = field(default_factory=lambda: [("bf16", "eager")])
+    deployed_batch: int = 16  # the deployed network is also timed this many pairs at a time (as a clip runs)
     sizes: list[Size] = field(default_factory=lambda: [(320, 240), (512, 384), (640, 480)])
     configs: list[tuple[str, str]] = field(default_factory=lambda: [
         ("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile"), ("fp32", "onnxruntime")])
@@ -59,7 +60,7 @@ class BenchConfig:
     @classmethod
     def quick_config(cls, **overrides) -> "BenchConfig":
         """< 2 minutes: the deployed network only, at 320x240; compiled but not exported."""
-        base = dict(quick=True, models=[], zoo=[], sizes=[(320, 240)],
+        base = dict(quick=True, models=[], zoo=[], deployed_batch=1, sizes=[(320, 240)],
                     configs=[("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile")],
                     train_steps=1, repeats=5, warmup=1, max_seconds=2.0, matmul_n=1536, matmul_repeats=3)
         base.update(overrides)
