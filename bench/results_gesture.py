@@ -160,7 +160,8 @@ def findings(rows: list[dict]) -> list[str]:
 
     pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
          "dis-medium", "dis-fast", "the paper's thesis")
-    pair("TSN beats the iDT baseline", "tvl1", "idt", "paper 93.3 vs 86.8")
+    ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
+    pair(f"TSN beats the iDT baseline ({LABEL[ref]})", ref, "idt", "paper, TSN/TV-L1: 93.3 vs 86.8")
     pair("TSN/AttFlowNeXt32 matches TSN/TV-L1", "attflownext32", "tvl1", "paper 93.3 vs 93.3")
     pair("TSN/AttMidFlowNeXt32 is the most accurate, above TSN/TV-L1", "attmidflownext32", "tvl1", "paper 94.2 vs 93.3")
     pair("TSN/FlowNetS falls short of TSN/TV-L1", "tvl1", "flownets", "paper 93.3 vs 90.0")
@@ -216,7 +217,10 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "full run's time is the sum over sessions. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
         + a.unseen + "` (other people, another generator seed). TSN: small backbone, K=3, 112 px, "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; flow computed at {a.size} and pooled by "
-        f"{a.pool} (TV-L1 at {a.tvl1_size}: it costs ~0.4 s per pair here); iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
+        f"{a.pool} (TV-L1 at {a.tvl1_size}: OpenCV's default solver, as TSN's extraction, costs ~0.37 s per pair "
+        "there, ~6.8 h of one core for the two sets; cheaper settings are no stand-in: 4 scales/2 warps or eps 0.05 "
+        "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "
+        f"iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
         "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
         md, "", "Paper findings checked at this scale:", "", *findings(rows), "",
         "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
