@@ -103,6 +103,24 @@ def test_training_on_cached_flow_beats_chance_and_resumes(cached, tmp_path):
     assert (out / "model.safetensors").stat().st_size + (out / "card.json").stat().st_size < 20e6
 
 
+def test_init_starts_from_a_trained_model_and_checks_its_classes(cached, tmp_path):
+    first = tmp_path / "first"
+    train(_cfg(cached, first, steps=10))
+    out = tmp_path / "fine"
+    train(_cfg(cached, out, steps=2, lr=1e-12, init=str(first)))  # a negligible step: still the first model
+    a, b = load_tsn(first).state_dict(), load_tsn(out).state_dict()
+    convs = [k for k in a if k.endswith("conv1.weight") or k.endswith("fc.weight")]
+    assert convs and all(torch.allclose(a[k], b[k], atol=1e-6) for k in convs)
+    fresh = tmp_path / "fresh"
+    train(_cfg(cached, fresh, steps=2, lr=1e-12))
+    assert not torch.allclose(load_tsn(fresh).state_dict()[convs[0]], a[convs[0]])
+    card = json.loads((first / "card.json").read_text())
+    card["classes"] = ["a", "b", "c"]
+    (first / "card.json").write_text(json.dumps(card))
+    with pytest.raises(MiburiError, match="--init model has classes"):
+        train(_cfg(cached, tmp_path / "bad", steps=2, init=str(first)))
+
+
 def _write_videos(root: Path, classes: dict[str, float], clips: int = 2, frames: int = 12) -> None:
     from miburi.gesture.synth.video import VideoWriter
 

@@ -49,6 +49,8 @@ _TRAIN_FLAGS = [
     ("--flow-lr", "flow_lr", dict(type=positive_float, help="flow network lr end-to-end (Adam, default 1e-5)")),
     ("--optimizer", "optimizer", dict(choices=["sgd", "adam"], help="sgd (TSN's, momentum 0.9) or adam")),
     ("--weight-decay", "weight_decay", dict(type=float, help="default 5e-4 (TSN)")),
+    ("--init", "init", dict(metavar="DIR", help="start from this trained model folder's TSN weights (e.g. to "
+                                                "fine-tune a fixed-flow model end to end)")),
     ("--rgb-weights", "rgb_weights", dict(metavar="F", help="RGB-trained backbone (e.g. ImageNet BN-Inception) "
                                                             "for cross-modality initialisation")),
     ("--partial-bn", "partial_bn", dict(choices=["auto", "on", "off"],

@@ -19,7 +19,7 @@ CLIP_GRAD = 20.0  # TSN's gradient-norm clip for the flow branch
 # settings that decide the model, the data order or the optimisation: fixed once a run started
 FIXED_ON_RESUME = ("dataset", "flow", "flow_weights", "flow_size", "flow_pool", "backbone", "segments", "length", "input_size", "dropout",
                    "end_to_end", "batch", "lr", "flow_lr", "optimizer", "weight_decay", "seed", "partial_bn",
-                   "rgb_weights", "flow_loss")
+                   "rgb_weights", "flow_loss", "init")
 DEFAULT_FLOW_SIZE = {"bninception": (340, 256), "small": (170, 128)}  # (W, H), TSN's 340x256 or half
 
 
@@ -46,6 +46,7 @@ class TSNTrainConfig:
     weight_decay: float = 5e-4
     partial_bn: str = "auto"  # auto: on iff the backbone starts from RGB pre-training
     rgb_weights: str | None = None
+    init: str | None = None  # a trained model folder whose TSN weights the run starts from
     flow_loss: float = 0.1  # weight of the GT flow EPE in end-to-end mode, where GT exists
     precision: str = "auto"
     devices: int | str = 1

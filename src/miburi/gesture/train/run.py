@@ -77,6 +77,19 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
     return clips, net, record, flow_card
 
 
+def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
+    """Start from a trained model's TSN (e.g. end-to-end fine-tuning of a fixed-flow model)."""
+    from miburi.gesture.tsn.modeldir import load_tsn, read_card
+
+    card = read_card(cfg.init)
+    if list(card["classes"]) != list(classes):
+        raise MiburiError(f"{cfg.init}: --init model has classes {card['classes']}, {cfg.dataset} has {list(classes)}")
+    if (card["backbone"], int(card["length"])) != (cfg.backbone, cfg.length):
+        raise MiburiError(f"{cfg.init}: --init model is a {card['backbone']} TSN of {card['length']}-field stacks, "
+                          f"this run trains a {cfg.backbone} TSN of {cfg.length}")
+    tsn.load_state_dict(load_tsn(cfg.init, card).state_dict())
+
+
 def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | None = None) -> dict:
     """Train (or continue) a run in DIR/train/ and export DIR; returns the model card."""
     from miburi.gesture.data.spec import parse_gesture_spec
@@ -111,6 +124,8 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
               dropout=cfg.dropout)
     if cfg.rgb_weights and not ckpt:
         tsn.init_from_rgb(load_state(cfg.rgb_weights))
+    if cfg.init and not ckpt:
+        _init_from(tsn, cfg, dataset.classes)
     tsn.set_partial_bn(cfg.use_partial_bn())
     if ckpt:
         tsn.load_state_dict(ckpt["tsn"])
