@@ -165,7 +165,7 @@ def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, 
 
     out = tmp_path / "e2e"
     cfg = TSNTrainConfig(dataset=f"miburi:{generated}:train", flow="flownets", flow_weights=str(videos / "flow.safetensors"),
-                         flow_size=(W, H), out=str(out), backbone="small", input_size=32, batch=2, steps=2,
+                         flow_size=(W, H), flow_pool=2, out=str(out), backbone="small", input_size=32, batch=2, steps=2,
                          end_to_end=True, flow_lr=1e-3, optimizer="adam", log_every=1, progress=False)
     card = train(cfg)
     assert card["flow"]["end_to_end"] and card["flow"]["weights"] == "flow.safetensors"
@@ -174,7 +174,7 @@ def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, 
     assert any(not torch.equal(before[k], after[k]) for k in before)  # gradients reached the flow network
     assert json.loads((out / "flow.json").read_text())["model"] == "flownets"
     log = [json.loads(line) for line in (out / "train" / "log.jsonl").read_text().splitlines()]
-    assert all(r["flow_epe"] > 0 for r in log)  # the generated set's exact flow was used
+    assert all(r["flow_epe"] > 0 for r in log)  # the generated set's exact flow was used (pooled like the flow)
 
     report = tmp_path / "eval.json"
     png = tmp_path / "confusion.png"

@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 
 from miburi.flow.metrics import epe_map
+from miburi.flow.pooled import pool_flow
 from miburi.gesture.tsn.flowstack import compute_flow, frames_tensor
 from miburi.gesture.tsn.model import TSN
 from miburi.gesture.tsn.transforms import mirror_labels, train_transform
@@ -106,7 +107,9 @@ class TSNTrainModule(L.LightningModule):
         if self.cfg.end_to_end and self.cfg.flow_loss > 0 and "gt" in batch and batch["gt_valid"].any():
             pred = flow.reshape(b, kl, *flow.shape[1:])[batch["gt_valid"]]
             gt = batch["gt"][batch["gt_valid"]].to(pred.device)
-            epe = epe_map(pred.flatten(0, 1), gt.flatten(0, 1)).mean()
+            # the flow is pooled for the TSN (--flow-pool): compare on the pooled grid
+            gt = pool_flow(gt.flatten(0, 1), self.cfg.flow_pool)
+            epe = epe_map(pred.flatten(0, 1), gt).mean()
         stacks = flow.reshape(b, k, 2 * length, *flow.shape[-2:])
         step = int(batch["step"])
         out = [train_transform(stacks[j], self.cfg.input_size, sample_rng(self.cfg.seed, step, int(i), 2))
