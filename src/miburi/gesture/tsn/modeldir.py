@@ -43,6 +43,10 @@ def save_model_dir(out: str | Path, tsn: TSN, card: dict, *, flow_net: torch.nn.
         save_file(state, str(tmp))
     flow = dict(card["flow"])
     if flow_net is not None:
+        from miburi.flow.pooled import PooledFlow
+
+        while isinstance(flow_net, PooledFlow):  # the network's own weights; the card's flow.pool re-wraps it
+            flow_net = flow_net.method
         save_weights(flow_net, out / FLOW, dict(flow_card or {}))
         flow["weights"] = FLOW
     elif flow_weights is not None:
