@@ -24,9 +24,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- gesture-results:begin -->", "<!-- gesture-results:end -->"
-# Table IV of the paper (MIBURI accuracy %, runtime s on a TITAN X)
-PAPER = {"idt": (86.8, None), "tvl1": (93.3, 11.1), "flownets": (90.0, None), "flownext32": (91.7, None),
-         "attflownext32": (93.3, 4.1), "midflownext32": (92.5, None), "attmidflownext32": (94.2, None)}
+# Table IV of the paper (../shared/paper.tex): MIBURI accuracy %, recognition runtime s (TITAN X)
+PAPER = {"idt": (98.3, 27.1), "tvl1": (96.9, 11.1), "flownets": (73.9, 1.7), "flownext32": (92.1, 4.7),
+         "attflownext32": (96.9, 4.1), "midflownext32": (96.9, 6.0), "attmidflownext32": (96.9, 7.2)}
 NETWORKS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
 LABEL = {"idt": "iDT + FV + SVM", "tvl1": "TSN / TV-L1", "dis-medium": "TSN / DIS-medium", "dis-fast": "TSN / DIS-fast",
          "flownets": "TSN / FlowNetS", "flownext32": "TSN / FlowNeXt32", "attflownext32": "TSN / AttFlowNeXt32",
@@ -161,15 +161,24 @@ def findings(rows: list[dict]) -> list[str]:
     pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
          "dis-medium", "dis-fast", "the paper's thesis")
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
-    pair(f"TSN beats the iDT baseline ({LABEL[ref]})", ref, "idt", "paper, TSN/TV-L1: 93.3 vs 86.8")
-    pair("TSN/AttFlowNeXt32 matches TSN/TV-L1", "attflownext32", "tvl1", "paper 93.3 vs 93.3")
-    pair("TSN/AttMidFlowNeXt32 is the most accurate, above TSN/TV-L1", "attmidflownext32", "tvl1", "paper 94.2 vs 93.3")
-    pair("TSN/FlowNetS falls short of TSN/TV-L1", "tvl1", "flownets", "paper 93.3 vs 90.0")
+    pair(f"iDT+FV+SVM is more accurate than TSN ({LABEL[ref]})", "idt", ref, "paper, TSN/TV-L1: 98.3 vs 96.9")
+    pair("TSN/FlowNetS falls well short of TSN/TV-L1", "tvl1", "flownets", "paper 96.9 vs 73.9")
+    pair("a stronger extractor helps: TSN/FlowNeXt32 beats TSN/FlowNetS", "flownext32", "flownets", "paper 92.1 vs 73.9")
+    pair("attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32", "attflownext32", "flownext32", "paper 96.9 vs 92.1")
+    pair("midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32", "midflownext32", "flownext32", "paper 96.9 vs 92.1")
+    if "attflownext32" in acc and "tvl1" in acc:
+        same = abs(acc["attflownext32"] - acc["tvl1"]) <= 2.0
+        out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc['attflownext32']:.1f} vs "
+                   f"{acc['tvl1']:.1f} % -> **{'holds' if same else 'does not hold'}** (within 2 points)")
+    else:
+        out.append("- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): not measured yet")
     if "tvl1" in sec and sec["tvl1"]:
         fast = ", ".join(f"{LABEL[k]} {sec['tvl1'] / v:.0f}x" for k, v in sec.items() if k != "tvl1" and v)
-        out.append(f"- learned/fast flow makes recognition faster than TSN/TV-L1 (paper 11.1 vs 4.1 s): {fast}")
+        out.append(f"- learned/fast flow makes recognition faster than TSN/TV-L1 (paper 11.1 s vs 4.1 s for "
+                   f"TSN/AttFlowNeXt32, 27.1 s for iDT): {fast}")
     else:
-        out.append("- recognition faster than TSN/TV-L1 (paper 11.1 vs 4.1 s): not measured yet (TV-L1 row not run)")
+        out.append("- recognition faster than TSN/TV-L1 (paper 11.1 s vs 4.1 s for TSN/AttFlowNeXt32, 27.1 s for iDT): "
+                   "not measured yet (TV-L1 row not run)")
     return out
 
 
