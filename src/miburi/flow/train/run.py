@@ -91,7 +91,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     stop = min(stop_at, schedule.steps) if stop_at else schedule.steps
     if start >= stop and stop < schedule.steps:
         print(f"{out}: already at step {start} (pause point {stop} of {schedule.steps}); nothing to do", file=sys.stderr)
-        return _export_pause(out, last, cfg) if not (out / MODEL_FILE).exists() else _card(out)
+        card = _card(out) if (out / MODEL_FILE).exists() else {}
+        return card if card.get("steps") == start else _export_pause(out, last, cfg)  # killed before its export
     if start >= schedule.steps:
         if not (out / MODEL_FILE).exists():
             return export_checkpoint(ckpt_path, out / MODEL_FILE)
