@@ -31,7 +31,10 @@ NETWORKS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidf
 LABEL = {"idt": "iDT + FV + SVM", "tvl1": "TSN / TV-L1", "dis-medium": "TSN / DIS-medium", "dis-fast": "TSN / DIS-fast",
          "flownets": "TSN / FlowNetS", "flownext32": "TSN / FlowNeXt32", "attflownext32": "TSN / AttFlowNeXt32",
          "midflownext32": "TSN / MidFlowNeXt32", "attmidflownext32": "TSN / AttMidFlowNeXt32"}
-DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt"]
+E2E = "-e2e"  # suffix of a row that fine-tunes its fixed-flow row's TSN and network together
+LABEL.update({f"{n}{E2E}": f"{LABEL[n]}, end-to-end" for n in NETWORKS})
+PAPER.update({f"{n}{E2E}": PAPER[n] for n in NETWORKS if n in PAPER})  # the paper's rows are all end-to-end
+DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS)]
 
 
 def parse_args(argv=None):
@@ -46,6 +49,7 @@ def parse_args(argv=None):
     p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
     p.add_argument("--epochs", type=float, default=80)
+    p.add_argument("--e2e-epochs", type=float, default=10, help="end-to-end fine-tuning of a fixed-flow row's model")
     p.add_argument("--idt-size", default="160x120")
     p.add_argument("--idt-gmm", type=int, default=64)
     p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
@@ -76,7 +80,28 @@ def flow_args(row: str, a) -> list[str] | None:
     return ["--flow", row, "--size", a.size, "--pool", str(a.pool)]
 
 
+def e2e_row(row: str, a, runs: Path) -> dict | None:
+    """The paper's training: flow network and TSN together, here from the fixed-flow row's TSN and
+    the flow study's weights (10 epochs of frames decoded on the fly; the flow keeps an EPE term
+    to the generated set's exact flow)."""
+    base = row[: -len(E2E)]
+    init, weights = runs / "tsn" / base, REPO / a.flow_runs / base / "model.safetensors"
+    if not (init / "card.json").exists() or not weights.exists():
+        return None
+    model = runs / "tsn" / row
+    t0 = time.time()
+    if not (model / "card.json").exists():
+        resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
+        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", base, "--flow-weights", str(weights),
+               "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
+               "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
+               "--epochs", str(a.e2e_epochs), "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    return {"row": row, "model": str(model), "build_s": time.time() - t0, **evaluate(model, a, runs, row)}
+
+
 def tsn_row(row: str, a, runs: Path) -> dict | None:
+    if row.endswith(E2E):
+        return e2e_row(row, a, runs)
     fa = flow_args(row, a)
     if fa is None:
         return None
@@ -124,7 +149,7 @@ def idt_row(a, runs: Path) -> dict:
 
 
 def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
-    lines = ["| method | accuracy, rep-4 test (%) | accuracy, unseen people (%) | s per video (CPU) | paper: acc % / s (TITAN X) |",
+    lines = ["| method | accuracy, rep-4 test (%) | accuracy, unseen people (%) | s per video (CPU) | paper (end-to-end): acc % / s (TITAN X) |",
              "|---|---:|---:|---:|---|"]
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -162,13 +187,23 @@ def findings(rows: list[dict]) -> list[str]:
          "dis-medium", "dis-fast", "the paper's thesis")
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
     pair(f"iDT+FV+SVM is more accurate than TSN ({LABEL[ref]})", "idt", ref, "paper, TSN/TV-L1: 98.3 vs 96.9")
-    pair("TSN/FlowNetS falls well short of TSN/TV-L1", "tvl1", "flownets", "paper 96.9 vs 73.9")
-    pair("a stronger extractor helps: TSN/FlowNeXt32 beats TSN/FlowNetS", "flownext32", "flownets", "paper 92.1 vs 73.9")
-    pair("attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32", "attflownext32", "flownext32", "paper 96.9 vs 92.1")
-    pair("midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32", "midflownext32", "flownext32", "paper 96.9 vs 92.1")
-    if "attflownext32" in acc and "tvl1" in acc:
-        same = abs(acc["attflownext32"] - acc["tvl1"]) <= 2.0
-        out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc['attflownext32']:.1f} vs "
+    def net(n):  # the paper trains every network end to end: that row once it exists
+        return f"{n}{E2E}" if f"{n}{E2E}" in acc else n
+
+    pair("TSN/FlowNetS falls well short of TSN/TV-L1", "tvl1", net("flownets"), "paper 96.9 vs 73.9")
+    pair("a stronger extractor helps: TSN/FlowNeXt32 beats TSN/FlowNetS", net("flownext32"), net("flownets"),
+         "paper 92.1 vs 73.9")
+    pair("attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32", net("attflownext32"), net("flownext32"),
+         "paper 96.9 vs 92.1")
+    pair("midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32", net("midflownext32"), net("flownext32"),
+         "paper 96.9 vs 92.1")
+    for n in NETWORKS:
+        if n in acc and f"{n}{E2E}" in acc:
+            pair(f"end-to-end training helps {LABEL[n]}", f"{n}{E2E}", n, "the paper trains end to end")
+    att = net("attflownext32")
+    if att in acc and "tvl1" in acc:
+        same = abs(acc[att] - acc["tvl1"]) <= 2.0
+        out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc[att]:.1f} vs "
                    f"{acc['tvl1']:.1f} % -> **{'holds' if same else 'does not hold'}** (within 2 points)")
     else:
         out.append("- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): not measured yet")
