@@ -94,7 +94,7 @@ def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatc
 
     ctx = _section_ctx(monkeypatch, tmp_path, quick=False, models=[])
     rows = recognition.run(ctx)
-    assert [r["pipeline"] for r in rows] == ["tsn/dis-fast", "tsn/flownets@0.25", "tsn/tvl1"]
+    assert [r["pipeline"] for r in rows] == ["tsn/dis-fast", "tsn-bninception/dis-fast", "tsn/flownets@0.25", "tsn/tvl1"]
     for r in rows:
         assert "error" not in r, r
         assert {"pipeline", "seconds_per_clip", "flow_s", "tsn_s", "resize_s", "flow_size", "pool", "frames",
@@ -103,7 +103,8 @@ def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatc
         assert r["resize_s"] >= 0 and r["frames"] == 30 and r["clip"] == "160x120"
         assert (r["tsn"], r["flow_size"], r["pool"]) == ("untrained", "80x60", 2)
     assert rows[-1]["runs"] == 1 and rows[-1]["speedup_vs_tvl1"] == 1.0  # TV-L1: one run, the baseline
-    assert rows[1]["flow_weights"] == "untrained" and rows[0]["flow_weights"] is None
+    assert rows[2]["flow_weights"] == "untrained" and rows[0]["flow_weights"] is None
+    assert rows[1]["backbone"] == "bninception" and rows[1]["tsn_s"] > rows[0]["tsn_s"]  # the paper's, 224 px
     text = recognition.markdown(rows, ctx)
     assert "| tsn/dis-fast | untrained |" in text and "TV-L1" in text and "load " in text
 

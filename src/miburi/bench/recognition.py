@@ -121,14 +121,24 @@ def _recognizer(name: str, width: float | None, shipped: tuple[Path | None, dict
     return Recognizer(load_tsn(d, card), flow, card), "shipped", net
 
 
-def _row(ctx: Context, clip: np.ndarray, name: str, width: float | None, shipped) -> dict:
+def _bninception(name: str, width: float | None, shipped):
+    """The paper's backbone (224 px crops) over the same flow: the speed side of choosing the small one."""
+    from miburi.gesture.tsn.model import TSN
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    rec, _, net = _recognizer(name, width, shipped)
+    card = {**rec.card, "backbone": "bninception", "input_size": 224}
+    return Recognizer(TSN(len(card["classes"]), backbone="bninception"), rec.flow, card), "untrained", net
+
+
+def _row(ctx: Context, clip: np.ndarray, name: str, width: float | None, shipped, backbone: str = "small") -> dict:
     cfg = ctx.config
-    label = f"tsn/{name}" + (f"@{width:g}" if width is not None else "")
+    label = ("tsn" if backbone == "small" else f"tsn-{backbone}") + f"/{name}" + (f"@{width:g}" if width is not None else "")
     row = {"pipeline": label, "flow_method": name, "width": width, "clip": f"{clip.shape[2]}x{clip.shape[1]}",
-           "frames": int(clip.shape[0])}
+           "frames": int(clip.shape[0]), "backbone": backbone}
     try:
         torch.manual_seed(cfg.seed)
-        rec, tsn_kind, flow_weights = _recognizer(name, width, shipped)
+        rec, tsn_kind, flow_weights = (_recognizer if backbone == "small" else _bninception)(name, width, shipped)
         row.update(tsn=tsn_kind, flow_weights=flow_weights, flow_size="x".join(map(str, rec.flow_size)),
                    pool=int(rec.card["flow"].get("pool") or 1), input_size=rec.input_size, snippets=rec.snippets,
                    length=rec.length, precision="bf16" if rec.bf16 else "fp32")
@@ -169,8 +179,12 @@ def run(ctx: Context) -> list[dict]:
             methods.insert(0, own)
     clip = bench_clip()
     rows = []
-    for name, width in methods:
-        row = _row(ctx, clip, name, width, shipped)
+    jobs = [(name, width, "small") for name, width in methods]
+    if not ctx.config.quick and methods:  # the paper's backbone over the deployed flow
+        first = methods[0]
+        jobs.insert(1, (first[0], first[1], "bninception"))
+    for name, width, backbone in jobs:
+        row = _row(ctx, clip, name, width, shipped, backbone)
         rows.append(row)
         ctx.log(f"  {row['pipeline']}: " + (f"{row['seconds_per_clip']:.3f} s per clip (flow {row['flow_s']:.3f} s, "
                                              f"TSN {row['tsn_s']:.3f} s)" if "error" not in row else row["error"]))
