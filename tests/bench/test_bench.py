@@ -104,7 +104,7 @@ def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatc
         assert (r["tsn"], r["flow_size"], r["pool"]) == ("untrained", "80x60", 2)
     assert rows[-1]["runs"] == 1 and rows[-1]["speedup_vs_tvl1"] == 1.0  # TV-L1: one run, the baseline
     assert rows[2]["flow_weights"] == "untrained" and rows[0]["flow_weights"] is None
-    assert rows[1]["backbone"] == "bninception" and rows[1]["tsn_s"] > rows[0]["tsn_s"]  # the paper's, 224 px
+    assert rows[1]["backbone"] == "bninception" and rows[1]["input_size"] == 224  # the paper's backbone
     text = recognition.markdown(rows, ctx)
     assert "| tsn/dis-fast | untrained |" in text and "TV-L1" in text and "load " in text
 

@@ -84,14 +84,15 @@ def run(ctx: Context) -> list[dict]:
         torch._dynamo.reset()  # drop the previous network's compiled graphs (and their frozen weights)
         torch.manual_seed(cfg.seed)
         model = create_model(name, width=width).eval()
+        sizes = cfg.sizes if (name, width) in focus else [z for z in cfg.zoo_sizes if z in cfg.sizes] or cfg.sizes[:1]
         flops, refs = {}, {}
-        for w, h in cfg.sizes:
+        for w, h in sizes:
             flops[(w, h)] = count_flops(model, height=h, width=w)
             with torch.inference_mode():
                 refs[(w, h)] = model(*bench_pair(w, h, cfg.seed))["flow"]
         for precision, backend in configs if (name, width) in focus else zoo_configs:
             prepared = prepare(model, precision=precision, backend=backend)
-            for size in cfg.sizes:
+            for size in sizes:
                 row = _row(ctx, model, name, width, size, flops[size], refs[size], prepared, precision, backend)
                 rows.append(row)
                 ctx.log(f"  {name}@{width:g} {row['size']} {precision}/{backend}: "

@@ -66,7 +66,8 @@ def plan(cfg) -> tuple[list[tuple[str, float | None]], list[str]]:
             notes.append(f"TSN/{name} skipped in quick mode (one clip takes minutes)")
         else:
             methods.append((name, None))
-    nets = [cfg.deployed] + ([] if cfg.quick else list(cfg.models))
+    # networks at the deployed width only: at width 1 a clip takes 4-16 s here and would eat the budget
+    nets = [cfg.deployed] + ([] if cfg.quick else [n for n in cfg.models if n[1] == cfg.deployed[1]])
     methods += [(n, float(w)) for n, w in dict.fromkeys(nets)]
     methods.sort(key=lambda m: m[0] == SLOW)  # the slow one last: everything else is in by then
     return methods, notes
@@ -181,8 +182,9 @@ def run(ctx: Context) -> list[dict]:
     rows = []
     jobs = [(name, width, "small") for name, width in methods]
     if not ctx.config.quick and methods:  # the paper's backbone over the deployed flow
-        first = methods[0]
-        jobs.insert(1, (first[0], first[1], "bninception"))
+        own = own_method(shipped[0], shipped[1]) if shipped[0] is not None else methods[0]
+        at = methods.index(own) if own in methods else 0
+        jobs.insert(at + 1, (methods[at][0], methods[at][1], "bninception"))
     for name, width, backbone in jobs:
         row = _row(ctx, clip, name, width, shipped, backbone)
         rows.append(row)

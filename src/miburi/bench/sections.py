@@ -38,6 +38,7 @@ class BenchConfig:
     # not fit the 15-minute budget; `models` and `deployed` get every config)
     zoo: list[Net] = field(default_factory=list)
     zoo_configs: list[tuple[str, str]] = field(default_factory=lambda: [("bf16", "eager")])
+    zoo_sizes: list[Size] = field(default_factory=lambda: [(320, 240)])  # the deployed size
     deployed_batch: int = 16  # the deployed network is also timed this many pairs at a time (as a clip runs)
     sizes: list[Size] = field(default_factory=lambda: [(320, 240), (512, 384), (640, 480)])
     configs: list[tuple[str, str]] = field(default_factory=lambda: [
