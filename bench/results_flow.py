@@ -396,7 +396,7 @@ def main(argv=None) -> int:
     # the bench's --accuracy input (`make bench` plots each method's latency against it)
     epe = {(f"{k}@{a.width:g}" if k in models else k): round(r[col], 3) for k, r in rows.items() if k != "zero"}
     atomic_write_text(docs / "results_flow_epe.json", json.dumps(
-        {"metric": f"{col} EPE (px); networks at width {a.width:g}, latest weights", "values": epe}, indent=1) + "\n")
+        {"metric": f"{col} EPE (px)", "values": epe}, indent=1) + "\n")
     from miburi.flow.report import write_report
 
     write_report({"rows": [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows.values()], "datasets": [col], "limit": None,

@@ -226,7 +226,7 @@ def markdown(rows: list[dict], ctx: Context) -> str:
                     f"TSN/TV-L1 not measured, so no speed ratio.")
     _, notes = plan(ctx.config)
     if any(r.get("tsn") == "untrained" for r in ok):
-        text.append("TSN untrained (no shipped model): runtime does not depend on the weights.")
+        text.append("Untrained TSN rows (no shipped model, or a backbone it was not trained with): timing only, runtime does not depend on the weights.")
     if any(r.get("flow_weights") == "untrained" for r in ok):
         text.append("Untrained flow networks: timing only.")
     text += notes

@@ -13,7 +13,7 @@ from .sections import BenchConfig, Context, installed_sections, select
 
 
 def run_bench(config: BenchConfig, *, accuracy: str | None = None, plot_path: str | Path | None = None,
-              plot_size: str = "512x384", log=print) -> tuple[Context, list]:
+              plot_size: str = "320x240", log=print) -> tuple[Context, list]:
     sections = select(installed_sections(), config.sections)
     metric, values = read_accuracy(accuracy) if accuracy else (None, None)  # fail before an hour of timing
     ctx = Context(config=config, env=environment(), log=log)

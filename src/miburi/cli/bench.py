@@ -37,7 +37,8 @@ def register(sub) -> None:
     p.add_argument("--sections", help="only these sections (and what they need), e.g. ceilings,flow")
     p.add_argument("--accuracy", metavar="F.json", help="method -> EPE/accuracy: adds a speed-accuracy plot")
     p.add_argument("--plot", metavar="F.png", default="out/bench/speed_accuracy.png", help="where the plot goes")
-    p.add_argument("--plot-size", default="512x384", help="size whose latencies the plot uses (default 512x384)")
+    p.add_argument("--plot-size", default="320x240", help="size whose latencies the plot uses (default 320x240, "
+                   "where every network and classical method is timed)")
     p.set_defaults(func=cmd_bench)
 
 
