@@ -6,7 +6,7 @@
 set -u
 cd "$(dirname "$0")/.."
 STOP=${1:-5000}; shift || true
-MODELS=${*:-attmidflownext32 attflownext32 midflownext32 flownext32 flownets}
+MODELS=${*:-attmidflownext32 midflownext32 attflownext32 flownext32 flownets}
 RUNS=runs/flow_long
 mkdir -p $RUNS/claims
 for m in $MODELS; do
