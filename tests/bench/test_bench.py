@@ -179,3 +179,14 @@ def test_networks_with_an_accuracy_value_are_timed_for_the_plot(tmp_path):
     acc.write_text(json.dumps({"values": {"flownets@0.25": 3.0, "dis-medium": 2.3}}))
     cfg = build_config(build_parser().parse_args(["bench", "--zoo", "none", "--accuracy", str(acc)]))
     assert cfg.zoo == [("flownets", 0.25)]
+
+
+def test_zoo_sizes_flag():
+    from miburi.cli.bench import build_config
+    from miburi.cli.main import build_parser
+
+    parse = build_parser().parse_args
+    assert build_config(parse(["bench"])).zoo_sizes == [(320, 240)]
+    assert build_config(parse(["bench", "--zoo-sizes", "all"])).zoo_sizes == [(320, 240), (512, 384), (640, 480)]
+    assert build_config(parse(["bench", "--sizes", "96x64", "--zoo-sizes", "all"])).zoo_sizes == [(96, 64)]
+    assert build_config(parse(["bench", "--zoo-sizes", "640x480"])).zoo_sizes == [(640, 480)]

@@ -19,6 +19,8 @@ def register(sub) -> None:
     p.add_argument("--models", help="'all' or NAME[@WIDTH],... (default flownets,attflownext32 at --widths)")
     p.add_argument("--zoo", help="other networks timed in one config (bf16 eager): 'all' (default: the whole zoo "
                    "at width 1 and the deployed width), 'none', or NAME[@WIDTH],...")
+    p.add_argument("--zoo-sizes", help="sizes the zoo is timed at: WxH,... or 'all' (= --sizes; default 320x240, "
+                   "which keeps the default run under 15 min here)")
     p.add_argument("--widths", default="1.0,0.5", help="widths for --models given without @ (default 1.0,0.5)")
     p.add_argument("--deployed", default="attflownext32@0.5", help="the deployed network NAME@WIDTH, always "
                    "benchmarked and profiled (default attflownext32@0.5)")
@@ -104,6 +106,10 @@ def build_config(args):
         over["zoo"] = list(dict.fromkeys(over.get("zoo", []) + named))
     if args.sizes:
         over["sizes"] = [parse_size(s) for s in args.sizes.split(",") if s.strip()]
+    if args.zoo_sizes:
+        text = args.zoo_sizes.strip().lower()
+        over["zoo_sizes"] = (over.get("sizes") or BenchConfig().sizes) if text == "all" else \
+            [parse_size(t) for t in text.split(",") if t.strip()]
     if args.configs:
         over["configs"] = _configs(args.configs)
     if args.classical:
