@@ -358,6 +358,9 @@ def main(argv=None) -> int:
         lines.append(f"| {r['method']} | {eq} | {trained} | {r[col]:.2f} | {r.get(col + ' boundary', float('nan')):.2f} | "
                      f"{r['params'] / 1e6:.2f}M | {r['seconds']:.3f} | {f'{rate:.1f}' if rate else '-'} |"
                      .replace("| 0.00M |", "| - |"))
+    for m in models:
+        if m not in rows:
+            lines.append(f"| {m} (width {a.width:g}) | not trained yet | | | | | | |")
     threads = next(iter(rows.values()), {}).get("_threads", "?")
     lines += ["", f"Equal budget: validation EPE on the whole test split, logged during training (bf16 forward) at step "
               f"{step}. The other columns evaluate each network's latest exported weights ({col}; fp32) at the steps "
