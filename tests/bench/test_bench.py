@@ -109,6 +109,20 @@ def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatc
     assert "| tsn/dis-fast | untrained |" in text and "TV-L1" in text and "load " in text
 
 
+def test_recognition_times_each_zoo_network_at_the_deployed_width_once(monkeypatch, tmp_path):
+    from miburi.bench import recognition
+
+    ctx = _section_ctx(monkeypatch, tmp_path, quick=False, models=[("flownets", 1.0)], classical=["dis-fast"],
+                       zoo=[("spynet", 0.25), ("spynet", 1.0), ("flownets", 0.25)])
+    methods, _ = recognition.plan(ctx.config)
+    assert methods == [("dis-fast", None), ("flownets", 0.25), ("spynet", 0.25)]  # width 1: not at the deployed width
+    rows = recognition.run(ctx)
+    spy = next(r for r in rows if r["pipeline"] == "tsn/spynet@0.25")
+    assert "error" not in spy and spy["runs"] == 1 and spy["warmup"] == 0
+    assert next(r for r in rows if r["pipeline"] == "tsn/flownets@0.25")["runs"] >= 2  # the deployed one: repeated
+    assert "zoo networks timed once" in recognition.markdown(rows, ctx)
+
+
 def test_recognition_quick_skips_tvl1_and_says_so(monkeypatch, tmp_path):
     from miburi.bench import recognition
 

@@ -68,9 +68,16 @@ def plan(cfg) -> tuple[list[tuple[str, float | None]], list[str]]:
             methods.append((name, None))
     # networks at the deployed width only: at width 1 a clip takes 4-16 s here and would eat the budget
     nets = [cfg.deployed] + ([] if cfg.quick else [n for n in cfg.models if n[1] == cfg.deployed[1]])
+    # and every other network of the zoo at that width, timed once (seconds per clip each)
+    nets += [] if cfg.quick else [n for n in getattr(cfg, "zoo", []) if n[1] == cfg.deployed[1]]
     methods += [(n, float(w)) for n, w in dict.fromkeys(nets)]
     methods.sort(key=lambda m: m[0] == SLOW)  # the slow one last: everything else is in by then
     return methods, notes
+
+
+def _zoo_only(cfg) -> set[tuple[str, float]]:
+    """Networks timed only because they are in the zoo (not the deployed or a focus network)."""
+    return set(getattr(cfg, "zoo", [])) - set(cfg.models) - {cfg.deployed}
 
 
 def _shipped() -> tuple[Path | None, dict | None, str | None]:
@@ -150,13 +157,14 @@ def _row(ctx: Context, clip: np.ndarray, name: str, width: float | None, shipped
             timings.append(rec.last_timing)
 
         slow = name == SLOW
-        warmup = 0 if slow else min(cfg.warmup, 1)
+        single = slow or (name, width) in _zoo_only(cfg)  # one run: the clip costs seconds each
+        warmup = 0 if single else min(cfg.warmup, 1)
         if slow:
             ctx.log(f"  {label}: one run, minutes on a small CPU ...")
         # a clip costs seconds: as many runs as fit in max_seconds, at least one (three in a full run
         # for the fast pipelines, whose spread matters)
-        t = measure(once, warmup=warmup, repeats=1 if slow else cfg.repeats, max_seconds=cfg.max_seconds,
-                    min_repeats=1 if slow or cfg.quick else 3)
+        t = measure(once, warmup=warmup, repeats=1 if single else cfg.repeats, max_seconds=cfg.max_seconds,
+                    min_repeats=1 if single or cfg.quick else 3)
     except Exception as exc:  # noqa: BLE001 - report the failing pipeline, keep timing the rest
         text = str(exc).strip()
         return {**row, "error": f"{type(exc).__name__}: {text.splitlines()[0][:200] if text else ''}"}
@@ -229,6 +237,8 @@ def markdown(rows: list[dict], ctx: Context) -> str:
         text.append("Untrained TSN rows (no shipped model, or a backbone it was not trained with): timing only, runtime does not depend on the weights.")
     if any(r.get("flow_weights") == "untrained" for r in ok):
         text.append("Untrained flow networks: timing only.")
+    if any(r.get("runs") == 1 and r["flow_method"] != SLOW for r in ok):
+        text.append("Rows with 1 run: zoo networks timed once, cold (no warm-up), to keep the bench short.")
     text += notes
     cfg = ctx.config
     precision = sorted({r["precision"] for r in ok}) or ["–"]
