@@ -1,0 +1,58 @@
+"""The results scripts' pure parts: the equal-budget step and the paper-claim verdicts."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def flow():
+    return _load("results_flow")
+
+
+@pytest.fixture(scope="module")
+def gesture():
+    return _load("results_gesture")
+
+
+def test_curves_and_the_deepest_shared_step(flow, tmp_path):
+    for m, steps in {"flownets": [1000, 2000, 3000], "flownext32": [1000, 2000]}.items():
+        (tmp_path / m).mkdir()
+        lines = [{"step": s, "loss": 1.0} for s in steps] + [{"step": s, "val_epe": 7.0 - s / 1000} for s in steps]
+        (tmp_path / m / "log.jsonl").write_text("\n".join(json.dumps(x) for x in lines))
+    curve = flow.curves(tmp_path, ["flownets", "flownext32", "attflownext32"])
+    assert set(curve) == {"flownets", "flownext32"} and curve["flownets"][3000] == 4.0
+    assert flow.common_step(curve) == 2000
+    assert flow.common_step({}) is None
+
+
+def test_flow_claims_use_the_equal_budget_epe_and_the_plateau_rule(flow):
+    rows = {k: {"method": k, "seconds": 0.01, "col": 9.0} for k in ("flownets", "flownext32", "attflownext32")}
+    rows["zero"] = {"method": "zero flow", "seconds": 0.0, "col": 6.0}
+    out = "\n".join(flow.claims(rows, "col", at={"flownets": 5.0, "flownext32": 4.0, "attflownext32": 5.9}))
+    assert "FlowNeXt32 beats FlowNetS on Chairs (paper 2.58 vs 2.71): here 4.00 vs 5.00 -> **holds**" in out
+    assert "AttFlowNeXt32 beats FlowNeXt32 (paper 1.94 vs 2.58): here 5.90 vs 4.00 -> **not testable**" in out  # within 5 % of zero
+
+
+def test_gesture_findings_quote_the_papers_table_iv(gesture):
+    def row(name, acc):
+        return {"row": name, "test": {"accuracy": acc, "seconds_per_video": 1.0}, "unseen": {"accuracy": acc}}
+
+    assert gesture.PAPER["idt"] == (98.3, 27.1) and gesture.PAPER["tvl1"] == (96.9, 11.1)
+    assert gesture.PAPER["flownets"] == (73.9, 1.7) and gesture.PAPER["flownets-e2e"] == (73.9, 1.7)
+    out = "\n".join(gesture.findings([row("dis-medium", 0.8), row("dis-fast", 0.6), row("idt", 0.7),
+                                      row("flownets", 0.2), row("flownets-e2e", 0.5)]))
+    assert "TSN/DIS-medium beats TSN/DIS-fast" in out and "80.0 vs 60.0 % on unseen people -> **holds**" in out
+    assert "iDT+FV+SVM is more accurate than TSN (TSN / DIS-medium) (paper, TSN/TV-L1: 98.3 vs 96.9): here 70.0 vs 80.0" in out
+    assert "end-to-end training helps TSN / FlowNetS" in out and "50.0 vs 20.0" in out
