@@ -145,7 +145,8 @@ def idt_row(a, runs: Path) -> dict:
     u = json.loads(unseen.read_text())
     pick = lambda d: {"accuracy": d["accuracy"], "seconds_per_video": d.get("seconds_per_video"),  # noqa: E731
                       "videos": d.get("videos")}
-    return {"row": "idt", "model": str(out), "test": pick(r.get("test", r)), "unseen": pick(u.get("test", u))}
+    metrics = lambda d: d["test"] if isinstance(d.get("test"), dict) else d  # noqa: E731 - "test" may name the split
+    return {"row": "idt", "model": str(out), "test": pick(metrics(r)), "unseen": pick(metrics(u))}
 
 
 def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
