@@ -385,7 +385,10 @@ def main(argv=None) -> int:
               f"Caveat: {step} steps of batch {a.batch} are {(step or 0) * a.batch / (600_000 * 8):.2%} of the pairs S_short "
               f"shows a network, at width {a.width:g} (params in the table), on a generated stand-in for Chairs: "
               "the networks are far from converged, and the ranking of architectures may change with the full "
-              "schedule. The paper's numbers are not expected here; what can be checked is the direction of each claim.", "",
+              "schedule. The paper's numbers are not expected here; what can be checked is the direction of each claim."
+              + (" At this width the grouped 3x3 convolutions of the FlowNeXt blocks (32 groups over half the block's "
+                 "channels) are depthwise, one channel per group, up to conv3_1: narrowing costs FlowNeXt32 more than "
+                 "FlowNetS, whose plain convolutions keep their full fan-in." if a.width <= 0.25 else ""), "",
               "![speed vs accuracy](img/flow_speed_accuracy.png)"]
     refs = {k: rows[k][col] for k in ("zero", "dis-medium", "tvl1") if k in rows}
     if curve:
