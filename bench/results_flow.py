@@ -120,6 +120,17 @@ def curves(runs: Path, models: list[str]) -> dict[str, dict[int, float]]:
     return out
 
 
+def run_clock(runs: Path, models: list[str]) -> dict[str, tuple[float, int]]:
+    """(training minutes, last step) of each run, from its log's cumulative clock."""
+    out = {}
+    for m in models:
+        log = runs / m / "log.jsonl"
+        rows = [json.loads(x) for x in log.read_text().splitlines() if '"seconds"' in x] if log.exists() else []
+        if rows:
+            out[m] = (rows[-1]["seconds"] / 60, int(rows[-1]["step"]))
+    return out
+
+
 def common_step(curve: dict[str, dict[int, float]]) -> int | None:
     """The deepest step every network has a validation point at: the equal-budget comparison."""
     shared = set.intersection(*(set(c) for c in curve.values())) if curve else set()
@@ -334,11 +345,12 @@ def main(argv=None) -> int:
     miles = ", ".join(str(round(f * a.steps)) for f in (1 / 2, 2 / 3, 5 / 6))
     lines = [
         "## Optical flow: Table III at CPU scale", "",
-        f"Command: `{command.strip()}` (resumable; `make results-flow`). Date {dt.date.today().isoformat()}, "
-        f"machine: {next(iter(rows.values()), {}).get('_machine', '?')}. Wall time of the whole study "
-        f"{total / 60:.1f} min: " + ", ".join(f"{k} {v / 60:.1f}" for k, v in times.items()) + " min "
-        f"(summed over invocations; reruns skip finished stages; this invocation {(time.time() - t0) / 60:.1f} min). "
-        "The machine was shared with other jobs, so times are upper bounds.", "",
+        f"Command: `{command.replace(' --report-only', '').strip()}` (resumable; `make results-flow`; "
+        f"`--report-only` rewrites this section from the runs). Date {dt.date.today().isoformat()}, "
+        f"machine: {next(iter(rows.values()), {}).get('_machine', '?')}. Training wall time per network, from "
+        "each run's own clock (all slices, 1 thread, the CPU shared with one or two other jobs): "
+        + ", ".join(f"{m} {wall:.0f} min for {st} steps" for m, (wall, st) in run_clock(runs, models).items())
+        + f"; data {times.get('data', 0) / 60:.1f} min, evaluation {times.get('evaluation', 0) / 60:.1f} min.", "",
         f"Data: {a.pairs} generated FlyingChairs-style pairs at {w}x{h} (Chairs is 512x384; motion scales with the "
         f"frame), split {1 - a.test_fraction:.0%} train / {a.test_fraction:.0%} test by the split file. Sintel is not "
         "available here, so Table III's Sintel columns are absent.", "",
