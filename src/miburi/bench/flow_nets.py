@@ -99,7 +99,7 @@ def run(ctx: Context) -> list[dict]:
                         + (f"{row['ms_median']:.1f} ms, {row['ratio_to_ceiling'] or 0:.0%} of ceiling"
                            if "error" not in row else row["error"]))
             if (name, width) == cfg.deployed and cfg.deployed_batch > 1 and backend != "onnxruntime":
-                size = _profile_size(cfg)  # a clip's pairs in batches: how much of the ceiling that reaches
+                size = cfg.profiled_size  # a clip's pairs in batches: how much of the ceiling that reaches
                 row = _row(ctx, model, name, width, size, flops[size], None, prepared, precision, backend,
                            batch=cfg.deployed_batch)
                 rows.append(row)
@@ -110,10 +110,6 @@ def run(ctx: Context) -> list[dict]:
                 ctx.shared[f"deployed:{precision}:{backend}"] = prepared
             del prepared
     return rows
-
-
-def _profile_size(cfg):
-    return cfg.profile_size or ((320, 240) if (320, 240) in cfg.sizes else cfg.sizes[0])
 
 
 def _fmt(v, spec: str) -> str:

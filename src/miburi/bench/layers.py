@@ -107,7 +107,7 @@ def _top_ops(events, n: int, k: int = 8) -> list[dict]:
 def run(ctx: Context) -> dict:
     cfg = ctx.config
     name, width = cfg.deployed
-    w, h = cfg.profile_size or ((320, 240) if (320, 240) in cfg.sizes else cfg.sizes[0])
+    w, h = cfg.profiled_size
     precision = "bf16" if has_fast_bf16() else "fp32"
     roof, bw = ceiling(ctx, precision), (ctx.results.get("ceilings") or {}).get("copy_gbps")
     torch.manual_seed(cfg.seed)

@@ -69,7 +69,7 @@ def plan(cfg) -> tuple[list[tuple[str, float | None]], list[str]]:
     # networks at the deployed width only: at width 1 a clip takes 4-16 s here and would eat the budget
     nets = [cfg.deployed] + ([] if cfg.quick else [n for n in cfg.models if n[1] == cfg.deployed[1]])
     # and every other network of the zoo at that width, timed once (seconds per clip each)
-    nets += [] if cfg.quick else [n for n in getattr(cfg, "zoo", []) if n[1] == cfg.deployed[1]]
+    nets += [] if cfg.quick else [n for n in cfg.zoo if n[1] == cfg.deployed[1]]
     methods += [(n, float(w)) for n, w in dict.fromkeys(nets)]
     methods.sort(key=lambda m: m[0] == SLOW)  # the slow one last: everything else is in by then
     return methods, notes
@@ -77,7 +77,7 @@ def plan(cfg) -> tuple[list[tuple[str, float | None]], list[str]]:
 
 def _zoo_only(cfg) -> set[tuple[str, float]]:
     """Networks timed only because they are in the zoo (not the deployed or a focus network)."""
-    return set(getattr(cfg, "zoo", [])) - set(cfg.models) - {cfg.deployed}
+    return set(cfg.zoo) - set(cfg.models) - {cfg.deployed}
 
 
 def _shipped() -> tuple[Path | None, dict | None, str | None]:

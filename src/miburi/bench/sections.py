@@ -58,6 +58,11 @@ class BenchConfig:
     seed: int = 0
     sections: list[str] | None = None  # None: all installed
 
+    @property
+    def profiled_size(self) -> Size:
+        """Where the deployed network is profiled and batch-timed: 320x240 if benchmarked."""
+        return self.profile_size or ((320, 240) if (320, 240) in self.sizes else self.sizes[0])
+
     @classmethod
     def quick_config(cls, **overrides) -> "BenchConfig":
         """< 2 minutes: the deployed network only, at 320x240; compiled but not exported."""

@@ -9,6 +9,7 @@ images one pair at a time, so a batch is a loop; the result lands on the input's
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from typing import Callable
 
@@ -49,6 +50,18 @@ class ClassicalFlow(nn.Module):
     def extra_repr(self) -> str:
         return f"name={self.name!r}, threads={self.threads}"
 
+    @contextlib.contextmanager
+    def cv2_threads(self):
+        """OpenCV's thread count set to `threads` for the duration (a process-wide setting)."""
+        before = cv2.getNumThreads()
+        if self.threads is not None:
+            cv2.setNumThreads(self.threads)
+        try:
+            yield
+        finally:
+            if self.threads is not None:
+                cv2.setNumThreads(before)
+
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict[str, torch.Tensor]:
         if img1.ndim != 4 or img1.shape != img2.shape or img1.shape[1] not in (1, 3):
             raise ValueError(f"need two (B,3,H,W) images of the same shape, "
@@ -56,15 +69,9 @@ class ClassicalFlow(nn.Module):
         b, _, h, w = img1.shape
         if self.name == "zero":
             return {"flow": torch.zeros(b, 2, h, w, dtype=torch.float32, device=img1.device)}
-        before = cv2.getNumThreads()
-        if self.threads is not None:
-            cv2.setNumThreads(self.threads)
-        try:
+        with self.cv2_threads():
             fn = _REGISTRY[self.name]
             flows = [fn(a, c) for a, c in zip(_to_grey_u8(img1), _to_grey_u8(img2))]
-        finally:
-            if self.threads is not None:
-                cv2.setNumThreads(before)
         out = torch.from_numpy(np.stack(flows).astype(np.float32, copy=False)).permute(0, 3, 1, 2)
         return {"flow": out.contiguous().to(img1.device)}
 

@@ -19,7 +19,7 @@ import torch
 from miburi.errors import DataError
 
 from .classical import ClassicalFlow, solve_pair
-from .pooled import PooledFlow, pool_flow
+from .pooled import pool_flow, unpooled
 
 
 def frames_tensor(frames: np.ndarray | torch.Tensor, device: torch.device | str = "cpu") -> torch.Tensor:
@@ -36,11 +36,8 @@ def default_workers() -> int:
 
 def _classical(method) -> tuple[ClassicalFlow | None, int]:
     """(the classical method under any pooling, total pool factor), or (None, 1) for a network."""
-    factor = 1
-    while isinstance(method, PooledFlow):
-        factor *= method.factor
-        method = method.method
-    return (method, factor) if isinstance(method, ClassicalFlow) else (None, 1)
+    inner, factor = unpooled(method)
+    return (inner, factor) if isinstance(inner, ClassicalFlow) else (None, 1)
 
 
 def pair_flow(method: torch.nn.Module, frames: np.ndarray, starts, *, batch: int = 16,
@@ -71,17 +68,11 @@ def pair_flow(method: torch.nn.Module, frames: np.ndarray, starts, *, batch: int
     def solve(s: int) -> np.ndarray:
         return solve_pair(classical, grey[s], grey[s + 1])
 
-    before = cv2.getNumThreads()
-    if classical.threads is not None:
-        cv2.setNumThreads(classical.threads)
-    try:
+    with classical.cv2_threads():
         if n > 1 and starts.size > 1:
             with ThreadPoolExecutor(n) as pool:
                 fields = list(pool.map(solve, starts.tolist()))
         else:
             fields = [solve(s) for s in starts.tolist()]
-    finally:
-        if classical.threads is not None:
-            cv2.setNumThreads(before)
     flow = torch.from_numpy(np.stack(fields).astype(np.float32, copy=False)).permute(0, 3, 1, 2).contiguous()
     return pool_flow(flow, factor).to(device)

@@ -47,3 +47,12 @@ class PooledFlow(nn.Module):
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict[str, torch.Tensor]:
         out = self.method(img1, img2)
         return {**out, "flow": pool_flow(out["flow"], self.factor)}
+
+
+def unpooled(method: nn.Module) -> tuple[nn.Module, int]:
+    """(the method under any PooledFlow wrappers, their total factor)."""
+    factor = 1
+    while isinstance(method, PooledFlow):
+        factor *= method.factor
+        method = method.method
+    return method, factor

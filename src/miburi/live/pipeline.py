@@ -14,12 +14,12 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-import cv2
 import numpy as np
 import torch
 
 from miburi.errors import MiburiError
 from miburi.flow.frames import pair_flow
+from miburi.gesture.data.video import resize_frame
 
 from .decisions import Decision, Spotter
 from .recognizer import WindowRecognizer
@@ -83,7 +83,7 @@ class Pipeline:
                     break
                 self.stats.count("frames")
                 with self.stats.time("flow"):
-                    img = _resized(frame.image, self.flow_size)
+                    img = resize_frame(frame.image, self.flow_size)
                     flow, dt = None, frame.t - prev[0].t if prev is not None else 0.0
                     if prev is not None and 0 < dt <= MAX_GAP:
                         with torch.inference_mode():
@@ -213,11 +213,3 @@ class Pipeline:
     def stop(self) -> None:
         self._stop.set()
         self.stream.close()
-
-
-def _resized(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """uint8 RGB at the flow size (area-averaged when shrinking); flow methods take it as is."""
-    if (image.shape[1], image.shape[0]) != size:
-        shrink = size[0] * size[1] < image.shape[0] * image.shape[1]
-        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return np.ascontiguousarray(image)

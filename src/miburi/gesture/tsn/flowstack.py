@@ -9,11 +9,9 @@ import torch
 from miburi.errors import DataError
 from miburi.flow.frames import frames_tensor, pair_flow
 
-__all__ = ["compute_flow", "eval_stacks", "frames_tensor", "stack_fields"]
-
 from .sampling import snippet_fields, eval_offsets
 
-
+__all__ = ["compute_flow", "eval_stacks", "frames_tensor", "stack_fields"]
 
 
 def compute_flow(method: torch.nn.Module, img1: torch.Tensor, img2: torch.Tensor, *, batch: int = 16) -> torch.Tensor:

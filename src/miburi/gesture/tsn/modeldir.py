@@ -43,10 +43,9 @@ def save_model_dir(out: str | Path, tsn: TSN, card: dict, *, flow_net: torch.nn.
         save_file(state, str(tmp))
     flow = dict(card["flow"])
     if flow_net is not None:
-        from miburi.flow.pooled import PooledFlow
+        from miburi.flow.pooled import unpooled
 
-        while isinstance(flow_net, PooledFlow):  # the network's own weights; the card's flow.pool re-wraps it
-            flow_net = flow_net.method
+        flow_net, _ = unpooled(flow_net)  # the network's own weights; the card's flow.pool re-wraps it
         save_weights(flow_net, out / FLOW, dict(flow_card or {}))
         flow["weights"] = FLOW
     elif flow_weights is not None:
