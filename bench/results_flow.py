@@ -137,6 +137,33 @@ def common_step(curve: dict[str, dict[int, float]]) -> int | None:
     return max(shared) if shared else None
 
 
+NAMES = {"flownets": "FlowNetS", "flownext32": "FlowNeXt32", "attflownext32": "AttFlowNeXt32",
+         "midflownext32": "MidFlowNeXt32", "attmidflownext32": "AttMidFlowNeXt32"}
+# Table III's runtime (s, TITAN X) and parameters (M), for the paper's cost claims (Sec. IV-A):
+# attention makes the network faster and smaller, midway faster but larger, both together slower
+PAPER_COST = {"flownext32": (0.066, 33.8), "attflownext32": (0.060, 26.8), "midflownext32": (0.055, 51.2),
+              "attmidflownext32": (0.074, 48.4)}
+
+
+def cost_claims(rows: dict[str, dict]) -> list[str]:
+    """Runtime and size claims against FlowNeXt32: independent of training, so testable now."""
+    base = rows.get("flownext32")
+    out = []
+    for k in ("attflownext32", "midflownext32", "attmidflownext32"):
+        if base is None or k not in rows:
+            continue
+        for what, i, here, there, unit, scale in (
+                ("runtime", 0, rows[k]["seconds"], base["seconds"], "ms", 1000),
+                ("parameters", 1, rows[k]["params"], base["params"], "M", 1e-6)):
+            p_a, p_b = PAPER_COST[k][i], PAPER_COST["flownext32"][i]
+            word = "lowers" if p_a < p_b else "raises"
+            verdict = "holds" if (here < there) == (p_a < p_b) else "does not hold"
+            out.append(f"- {NAMES[k]} {word} {what} vs FlowNeXt32 (paper {p_a:g} vs {p_b:g}"
+                       f"{' s' if i == 0 else 'M'}): here {here * scale:.{1 if i else 0}f} vs "
+                       f"{there * scale:.{1 if i else 0}f} {unit} -> **{verdict}**")
+    return out
+
+
 def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None) -> list[str]:
     """The paper's Chairs claims, each checked against this run's numbers (not asserted).
 
@@ -164,16 +191,22 @@ def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None) 
         if epe(a_) is None or epe(b_) is None:
             out.append(f"- {text}: not measured")
             continue
-        if not (learnt(a_) and learnt(b_)):
-            out.append(f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here {epe(a_):.2f} vs "
-                       f"{epe(b_):.2f} -> **not testable**: a network is within 5 % of zero flow ({zero:.2f}), i.e. "
-                       "still on the initial plateau where it predicts little motion")
+        head = f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here {epe(a_):.2f} vs {epe(b_):.2f}"
+        left = [k for k in (a_, b_) if learnt(k)]
+        if not left:
+            out.append(f"{head} -> **not testable**: both networks are within 5 % of zero flow ({zero:.2f}), i.e. "
+                       "still on the initial plateau where they predict little motion")
             continue
         paper = PAPER_CHAIRS[a_] < PAPER_CHAIRS[b_]
-        here = epe(a_) < epe(b_)
-        verdict = "holds" if here == paper else "does not hold"
-        out.append(f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here "
-                   f"{epe(a_):.2f} vs {epe(b_):.2f} -> **{verdict}** at this scale")
+        verdict = "holds" if (epe(a_) < epe(b_)) == paper else "does not hold"
+        if len(left) == 1:
+            stuck = b_ if left == [a_] else a_
+            out.append(f"{head} -> **{verdict} at this budget** only in the sense that {NAMES[left[0]]} left the "
+                       f"initial plateau sooner; {NAMES[stuck]} is still within 5 % of zero flow ({zero:.2f}), so the "
+                       "converged ranking is untested")
+            continue
+        out.append(f"{head} -> **{verdict}** at this scale")
+    out += cost_claims(rows)
     nets = [k for k in MODELS if epe(k) is not None and k in rows]
     if epe("zero") is not None and nets:
         gains = ", ".join(f"{rows[k]['method'].split(' (')[0]} {100 * (1 - epe(k) / epe('zero')):+.0f} %" for k in nets)
@@ -350,7 +383,7 @@ def main(argv=None) -> int:
         f"machine: {next(iter(rows.values()), {}).get('_machine', '?')}. Training wall time per network, from "
         "each run's own clock (all slices, 1 thread, the CPU shared with one or two other jobs): "
         + ", ".join(f"{m} {wall:.0f} min for {st} steps" for m, (wall, st) in run_clock(runs, models).items())
-        + f"; data {times.get('data', 0) / 60:.1f} min, evaluation {times.get('evaluation', 0) / 60:.1f} min.", "",
+        + "".join(f"; {k} {times[k] / 60:.1f} min" for k in ("data", "evaluation") if times.get(k)) + ".", "",
         f"Data: {a.pairs} generated FlyingChairs-style pairs at {w}x{h} (Chairs is 512x384; motion scales with the "
         f"frame), split {1 - a.test_fraction:.0%} train / {a.test_fraction:.0%} test by the split file. Sintel is not "
         "available here, so Table III's Sintel columns are absent.", "",

@@ -42,6 +42,9 @@ def parse_args(argv=None):
     p.add_argument("--data", default="data/miburi_v2_320", help="generated MIBURI set (train/test by repetition)")
     p.add_argument("--unseen", default="data/miburi_v2_320_seed1", help="a set of other people (another --seed)")
     p.add_argument("--runs", default="runs/results_gesture")
+    p.add_argument("--records", default="docs/records/gesture",
+                   help="finished rows, tracked in git: a row measured in one session survives the next (runs/ may not)")
+    p.add_argument("--rerun", default="", help="comma-separated rows to measure again although a record exists")
     p.add_argument("--docs", default="docs")
     p.add_argument("--rows", default=",".join(DEFAULT_ROWS))
     p.add_argument("--flow-runs", default="runs/flow_long", help="flow study checkpoints: DIR/<net>/model.safetensors")
@@ -258,8 +261,9 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         BEGIN, "",
         f"Produced by `make results-gesture` (`bench/results_gesture.py`) on {cpu}, {os.cpu_count()} cores, "
         f"{dt.date.today().isoformat()}. Each row's build time (flow extraction + training + both evaluations, "
-        "1 thread, sharing the CPU with other jobs) is in runs/results_gesture/rows/*.json; stages resume, so a "
-        "full run's time is the sum over sessions. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
+        "1 thread, sharing the CPU with other jobs) is in `" + a.records + "/<row>.json` with its date; stages resume, "
+        "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
+        "rather than starting over. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
         + a.unseen + "` (other people, another generator seed). TSN: small backbone, K=3, 112 px, "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; flow computed at {a.size} and pooled by "
         f"{a.pool} (TV-L1 at {a.tvl1_size}: OpenCV's default solver, as TSN's extraction, costs ~0.37 s per pair "
@@ -279,6 +283,31 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     results.write_text(text)
 
 
+def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> dict | None:
+    """A finished row: its tracked record first, then this machine's cache (older runs wrote only there)."""
+    if not use_cache:
+        return None
+    for f in (records / f"{row}.json", runs / "rows" / f"{row}.json"):
+        if f.exists():
+            try:
+                return json.loads(f.read_text())
+            except json.JSONDecodeError as exc:
+                raise SystemExit(f"{f}: not a row record ({exc}); delete it or pass --rerun {row}") from None
+    return None
+
+
+def save_row(result: dict, a, records: Path, runs: Path) -> None:
+    from miburi.utils.atomic import atomic_write_text
+
+    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
+    result = {**result, "date": dt.date.today().isoformat(), "machine": f"{cpu}, {os.cpu_count()} cores",
+              "data": a.data, "unseen_data": a.unseen}
+    text = json.dumps(result, indent=1) + "\n"
+    for d in (records, runs / "rows"):
+        d.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(d / f"{result['row']}.json", text)
+
+
 def main(argv=None) -> int:
     a = parse_args(argv)
     if a.threads:  # inherited by every stage's process (torch, OpenCV and OpenMP read it)
@@ -286,17 +315,15 @@ def main(argv=None) -> int:
     runs = REPO / a.runs
     t0 = time.time()
     rows, missing = [], []
+    records, rerun = REPO / a.records, {r for r in a.rerun.split(",") if r}
     for row in [r for r in a.rows.split(",") if r]:
         if row not in LABEL:
             raise SystemExit(f"unknown row {row!r}; known: {', '.join(LABEL)}")
-        cached = runs / "rows" / f"{row}.json"
-        if a.report_only or cached.exists():
-            result = json.loads(cached.read_text()) if cached.exists() else None
-        else:
+        result = load_row(row, records, runs, use_cache=row not in rerun)
+        if result is None and not a.report_only:
             result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
             if result is not None:
-                cached.parent.mkdir(parents=True, exist_ok=True)
-                cached.write_text(json.dumps(result, indent=1))
+                save_row(result, a, records, runs)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
     write_docs(rows, missing, a, time.time() - t0)

@@ -38,11 +38,27 @@ def test_curves_and_the_deepest_shared_step(flow, tmp_path):
 
 
 def test_flow_claims_use_the_equal_budget_epe_and_the_plateau_rule(flow):
-    rows = {k: {"method": k, "seconds": 0.01, "col": 9.0} for k in ("flownets", "flownext32", "attflownext32")}
-    rows["zero"] = {"method": "zero flow", "seconds": 0.0, "col": 6.0}
-    out = "\n".join(flow.claims(rows, "col", at={"flownets": 5.0, "flownext32": 4.0, "attflownext32": 5.9}))
+    rows = {k: {"method": k, "seconds": 0.01, "params": 1e6, "col": 9.0}
+            for k in ("flownets", "flownext32", "attflownext32", "midflownext32")}
+    rows["zero"] = {"method": "zero flow", "seconds": 0.0, "params": 0, "col": 6.0}
+    at = {"flownets": 5.0, "flownext32": 4.0, "attflownext32": 5.9, "midflownext32": 5.95}
+    out = "\n".join(flow.claims(rows, "col", at=at))
     assert "FlowNeXt32 beats FlowNetS on Chairs (paper 2.58 vs 2.71): here 4.00 vs 5.00 -> **holds**" in out
-    assert "AttFlowNeXt32 beats FlowNeXt32 (paper 1.94 vs 2.58): here 5.90 vs 4.00 -> **not testable**" in out  # within 5 % of zero
+    # one network off the plateau (FlowNeXt32), one on it (within 5 % of zero flow 6.0)
+    assert ("AttFlowNeXt32 beats FlowNeXt32 (paper 1.94 vs 2.58): here 5.90 vs 4.00 -> **does not hold at this "
+            "budget** only in the sense that FlowNeXt32 left the initial plateau sooner") in out
+    both = "\n".join(flow.claims(rows, "col", at={**at, "flownext32": 5.8}))
+    assert "MidFlowNeXt32 beats FlowNeXt32 (paper 1.74 vs 2.58): here 5.95 vs 5.80 -> **not testable**" in both
+
+
+def test_flow_cost_claims_compare_runtime_and_size_with_flownext32(flow):
+    rows = {"flownext32": {"seconds": 0.020, "params": 1.19e6}, "attflownext32": {"seconds": 0.030, "params": 2.48e6},
+            "midflownext32": {"seconds": 0.041, "params": 3.31e6}}
+    out = "\n".join(flow.cost_claims(rows))
+    assert "AttFlowNeXt32 lowers runtime vs FlowNeXt32 (paper 0.06 vs 0.066 s): here 30 vs 20 ms -> **does not hold**" in out
+    assert "AttFlowNeXt32 lowers parameters vs FlowNeXt32 (paper 26.8 vs 33.8M): here 2.5 vs 1.2 M -> **does not hold**" in out
+    assert "MidFlowNeXt32 raises parameters vs FlowNeXt32 (paper 51.2 vs 33.8M): here 3.3 vs 1.2 M -> **holds**" in out
+    assert "MidFlowNeXt32 lowers runtime" in out and "AttMidFlowNeXt32" not in out  # not in rows: not claimed
 
 
 def test_gesture_findings_quote_the_papers_table_iv(gesture):
