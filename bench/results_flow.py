@@ -32,7 +32,10 @@ PAPER_CHAIRS = {"flownets": 2.71, "flownext32": 2.58, "attflownext32": 1.94, "mi
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--data", default="data/chairs_study", help="generated set (FlyingChairs layout)")
-    p.add_argument("--runs", default="runs/flow_long", help="training runs and cached evaluations")
+    p.add_argument("--runs", default="runs/flow_long", help="training runs")
+    p.add_argument("--records", default="docs/records/flow",
+                   help="each run's log and card and each evaluation, tracked in git: the report survives a machine "
+                        "that no longer has runs/")
     p.add_argument("--docs", default="docs", help="where results.md and img/ live")
     p.add_argument("--pairs", type=int, default=1000)
     p.add_argument("--size", default="256x192", help="WxH of the generated frames (Chairs is 512x384)")
@@ -89,24 +92,48 @@ def probe(model: str, a, runs: Path) -> float | None:
     return a.batch * (len(rows) - 1 - warm) / dt_s if dt_s > 0 else None
 
 
-def evaluate_cached(spec: str, a, runs: Path, runtime_hw) -> dict:
+def evaluate_cached(spec: str, a, records: Path, runtime_hw) -> dict | None:
+    """Table III columns of one method, cached in the records; a network is evaluated again when
+    its weights have trained further than the cached row (the card's steps), and its record stands
+    in when this machine no longer has the weights."""
     from miburi.flow.report import build_report
+    from miburi.flow.train.export import machine_description
+    from miburi.flow.weights import read_card
+    from miburi.utils.atomic import atomic_write_text
 
     key = spec.split("@")[0]
-    cache = runs / "eval" / f"{key}.json"
-    weights = spec.split("@")[1] if "@" in spec else None
-    stamp = os.path.getmtime(weights) if weights else 0
-    if cache.exists():
-        row = json.loads(cache.read_text())
-        if row.get("_stamp") == stamp:
-            return row
+    cache = records / "eval" / f"{key}.json"
+    weights = Path(spec.split("@")[1]) if "@" in spec else None
+    row = json.loads(cache.read_text()) if cache.exists() else None
+    if weights is not None and not weights.exists():
+        return row
+    stamp = read_card(weights).get("steps") if weights else 0
+    if row is not None and row.get("_stamp") == stamp and row.get("_machine") == machine_description():
+        return row  # (a row timed on another machine is timed again here: one machine per runtime column)
     rep = build_report([spec], [f"Chairs-synth test=chairs:{a.data}:test"], runtime_hw=runtime_hw,
                        repeats=a.repeats, warmup=2, progress=False)
     row = rep["rows"][0]
-    row.update(_stamp=stamp, _machine=rep["machine"], _load=os.getloadavg()[0], _threads=rep["runtime"]["threads"])
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps(row, indent=1))
+    row.update(_stamp=stamp, _machine=rep["machine"], _load=os.getloadavg()[0], _threads=rep["runtime"]["threads"],
+               _date=dt.date.today().isoformat())
+    atomic_write_text(cache, json.dumps(row, indent=1) + "\n")
     return row
+
+
+def sync_records(runs: Path, records: Path, models: list[str]) -> None:
+    """Copy each run's log and card into the records when the run is at least as far as they are."""
+    import shutil
+
+    def last_step(log: Path) -> int:
+        lines = log.read_text().splitlines() if log.exists() else []
+        return int(json.loads(lines[-1])["step"]) if lines else -1
+
+    for m in models:
+        log, card = runs / m / "log.jsonl", runs / m / "model.json"
+        if log.exists() and last_step(log) >= last_step(records / m / "log.jsonl"):
+            (records / m).mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(log, records / m / "log.jsonl")
+            if card.exists():
+                shutil.copyfile(card, records / m / "card.json")
 
 
 def curves(runs: Path, models: list[str]) -> dict[str, dict[int, float]]:
@@ -308,7 +335,7 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     t0 = time.time()
     os.chdir(REPO)
-    runs, docs = Path(a.runs), Path(a.docs)
+    runs, docs, records = Path(a.runs), Path(a.docs), Path(a.records)
     if a.threads:
         import torch
 
@@ -359,20 +386,22 @@ def main(argv=None) -> int:
     col = "Chairs-synth test"
     rows = {}
     t = time.time()
+    sync_records(runs, records, models)
     for m in models:
-        if (runs / m / "model.safetensors").exists():
-            rows[m] = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, runs, (h, w))
+        row = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, records, (h, w))
+        if row is not None:
+            rows[m] = row
     for c in [c for c in a.classical.split(",") if c]:
-        rows[c] = evaluate_cached(c, a, runs, (h, w))
+        rows[c] = evaluate_cached(c, a, records, (h, w))
     times = add_time(runs, "evaluation", time.time() - t)
     total = sum(times.values())
 
     # 5. docs
-    from miburi.flow.weights import read_card
 
-    cards = {m: read_card(runs / m / "model.safetensors") for m in rows if m in models}
+    cards = {m: json.loads((records / m / "card.json").read_text()) for m in rows
+             if m in models and (records / m / "card.json").exists()}
     some = next(iter(cards.values()), {})
-    curve = {m: c for m, c in curves(runs, models).items() if c}
+    curve = {m: c for m, c in curves(records, models).items() if c}
     step = common_step(curve)
     at = {m: c[step] for m, c in curve.items()} if step else None
     miles = ", ".join(str(round(f * a.steps)) for f in (1 / 2, 2 / 3, 5 / 6))
@@ -382,7 +411,7 @@ def main(argv=None) -> int:
         f"`--report-only` rewrites this section from the runs). Date {dt.date.today().isoformat()}, "
         f"machine: {next(iter(rows.values()), {}).get('_machine', '?')}. Training wall time per network, from "
         "each run's own clock (all slices, 1 thread, the CPU shared with one or two other jobs): "
-        + ", ".join(f"{m} {wall:.0f} min for {st} steps" for m, (wall, st) in run_clock(runs, models).items())
+        + ", ".join(f"{m} {wall:.0f} min for {st} steps" for m, (wall, st) in run_clock(records, models).items())
         + "".join(f"; {k} {times[k] / 60:.1f} min" for k in ("data", "evaluation") if times.get(k)) + ".", "",
         f"Data: {a.pairs} generated FlyingChairs-style pairs at {w}x{h} (Chairs is 512x384; motion scales with the "
         f"frame), split {1 - a.test_fraction:.0%} train / {a.test_fraction:.0%} test by the split file. Sintel is not "

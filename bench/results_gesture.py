@@ -251,6 +251,15 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def measured_on(rows: list[dict], cpu: str) -> str:
+    """Which machine and day each row comes from: rows accumulate over sessions and machines."""
+    seen: dict[str, list[str]] = {}
+    for r in rows:
+        where = f"{r.get('machine', f'{cpu}, {os.cpu_count()} cores')} on {r.get('date', dt.date.today().isoformat())}"
+        seen.setdefault(where, []).append(r["row"])
+    return "; ".join(f"{where} ({', '.join(names)})" for where, names in seen.items()) or "-"
+
+
 def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     docs = REPO / a.docs
     md, csv_text = table(rows, missing)
@@ -259,8 +268,8 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     body = "\n".join([
         BEGIN, "",
-        f"Produced by `make results-gesture` (`bench/results_gesture.py`) on {cpu}, {os.cpu_count()} cores, "
-        f"{dt.date.today().isoformat()}. Each row's build time (flow extraction + training + both evaluations, "
+        "Produced by `make results-gesture` (`bench/results_gesture.py`); rows measured on " + measured_on(rows, cpu)
+        + ". Each row's build time (flow extraction + training + both evaluations, "
         "1 thread, sharing the CPU with other jobs) is in `" + a.records + "/<row>.json` with its date; stages resume, "
         "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
         "rather than starting over. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"

@@ -72,3 +72,39 @@ def test_gesture_findings_quote_the_papers_table_iv(gesture):
     assert "TSN/DIS-medium beats TSN/DIS-fast" in out and "80.0 vs 60.0 % on unseen people -> **holds**" in out
     assert "iDT+FV+SVM is more accurate than TSN (TSN / DIS-medium) (paper, TSN/TV-L1: 98.3 vs 96.9): here 70.0 vs 80.0" in out
     assert "end-to-end training helps TSN / FlowNetS" in out and "50.0 vs 20.0" in out
+
+
+def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
+    runs, records = tmp_path / "runs", tmp_path / "records"
+    (runs / "flownets").mkdir(parents=True)
+    log = [{"step": 1000, "loss": 1.0}, {"step": 1000, "val_epe": 5.0}]
+    (runs / "flownets" / "log.jsonl").write_text("\n".join(json.dumps(x) for x in log))
+    (runs / "flownets" / "model.json").write_text(json.dumps({"model": "flownets", "steps": 1000}))
+    flow.sync_records(runs, records, ["flownets", "flownext32"])
+    assert flow.curves(records, ["flownets"]) == {"flownets": {1000: 5.0}}
+    assert json.loads((records / "flownets" / "card.json").read_text())["steps"] == 1000
+    # a shallower run (a new machine restarting the schedule) does not overwrite a deeper record
+    (runs / "flownets" / "log.jsonl").write_text(json.dumps({"step": 50, "loss": 2.0}))
+    flow.sync_records(runs, records, ["flownets"])
+    assert flow.curves(records, ["flownets"]) == {"flownets": {1000: 5.0}}
+    # with the weights gone, the recorded evaluation stands in
+    (records / "eval").mkdir()
+    (records / "eval" / "flownets.json").write_text(json.dumps({"method": "FlowNetS", "col": 4.0}))
+    assert flow.evaluate_cached(f"flownets@{runs / 'gone.safetensors'}", None, records, (8, 8))["col"] == 4.0
+    assert flow.evaluate_cached(f"flownext32@{runs / 'gone.safetensors'}", None, records, (8, 8)) is None
+
+
+def test_gesture_rows_are_recorded_and_read_back_before_the_runs_cache(gesture, tmp_path):
+    import argparse
+
+    records, runs = tmp_path / "records", tmp_path / "runs"
+    a = argparse.Namespace(data="data/x", unseen="data/y")
+    gesture.save_row({"row": "dis-fast", "test": {"accuracy": 0.5}, "unseen": {"accuracy": 0.4}}, a, records, runs)
+    rec = json.loads((records / "dis-fast.json").read_text())
+    assert rec["date"] and rec["machine"] and rec["unseen_data"] == "data/y"
+    assert gesture.load_row("dis-fast", records, runs)["unseen"]["accuracy"] == 0.4
+    assert gesture.load_row("dis-fast", records, runs, use_cache=False) is None
+    assert gesture.load_row("tvl1", records, runs) is None
+    (records / "tvl1.json").write_text("{not json")
+    with pytest.raises(SystemExit, match="tvl1.json: not a row record"):
+        gesture.load_row("tvl1", records, runs)
