@@ -37,6 +37,8 @@ def parse_args(argv=None):
                    help="each run's log and card and each evaluation, tracked in git: the report survives a machine "
                         "that no longer has runs/")
     p.add_argument("--docs", default="docs", help="where results.md and img/ live")
+    p.add_argument("--keep", default="models/flow/study",
+                   help="fp16 copies of each network's latest weights + card, tracked in git for the gesture study")
     p.add_argument("--pairs", type=int, default=1000)
     p.add_argument("--size", default="256x192", help="WxH of the generated frames (Chairs is 512x384)")
     p.add_argument("--test-fraction", type=float, default=0.1)
@@ -117,6 +119,28 @@ def evaluate_cached(spec: str, a, records: Path, runtime_hw) -> dict | None:
                _date=dt.date.today().isoformat())
     atomic_write_text(cache, json.dumps(row, indent=1) + "\n")
     return row
+
+
+def keep_weights(runs: Path, keep: Path, models: list[str]) -> list[Path]:
+    """fp16 copy of each run's exported weights (with its card) where the copy is older or missing,
+    so a machine without runs/ still has the study's networks (Table IV's rows use them)."""
+    import torch
+
+    from miburi.flow.weights import load_state, read_card, save_state
+
+    kept = []
+    for m in models:
+        src = runs / m / "model.safetensors"
+        dst = keep / f"{m}.safetensors"
+        if not src.exists():
+            continue
+        card = read_card(src)
+        if dst.exists() and read_card(dst).get("steps") == card.get("steps"):
+            continue
+        keep.mkdir(parents=True, exist_ok=True)
+        save_state(load_state(src), dst, {**card, "dtype": "float16", "kept_from": str(src)}, dtype=torch.float16)
+        kept.append(dst)
+    return kept
 
 
 def sync_records(runs: Path, records: Path, models: list[str]) -> None:
@@ -387,6 +411,8 @@ def main(argv=None) -> int:
     rows = {}
     t = time.time()
     sync_records(runs, records, models)
+    for f in keep_weights(runs, Path(a.keep), models):
+        print(f"kept {f} ({f.stat().st_size / 1e6:.1f} MB)", flush=True)
     for m in models:
         row = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, records, (h, w))
         if row is not None:

@@ -48,6 +48,8 @@ def parse_args(argv=None):
     p.add_argument("--docs", default="docs")
     p.add_argument("--rows", default=",".join(DEFAULT_ROWS))
     p.add_argument("--flow-runs", default="runs/flow_long", help="flow study checkpoints: DIR/<net>/model.safetensors")
+    p.add_argument("--flow-kept", default="models/flow/study",
+                   help="the study's weights kept in git (DIR/<net>.safetensors), used where --flow-runs has none")
     p.add_argument("--size", default="320x240", help="frame size the flow is computed at")
     p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
@@ -71,13 +73,21 @@ def miburi(*args: str, log: Path) -> None:
         raise RuntimeError(f"{' '.join(args[:2])} failed ({proc.returncode}): {' '.join(tail)}")
 
 
+def study_weights(net: str, a) -> Path | None:
+    """The flow study's weights of `net`: this machine's run, else the copy kept in git."""
+    for f in (REPO / a.flow_runs / net / "model.safetensors", REPO / a.flow_kept / f"{net}.safetensors"):
+        if f.exists():
+            return f
+    return None
+
+
 def flow_args(row: str, a) -> list[str] | None:
     """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
     if row == "tvl1":
         return ["--flow", "tvl1", "--size", a.tvl1_size]
     if row in NETWORKS:
-        weights = REPO / a.flow_runs / row / "model.safetensors"
-        if not weights.exists():
+        weights = study_weights(row, a)
+        if weights is None:
             return None
         return ["--flow", row, "--weights", str(weights), "--size", a.size, "--pool", str(a.pool)]
     return ["--flow", row, "--size", a.size, "--pool", str(a.pool)]
@@ -88,8 +98,8 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
     the flow study's weights (10 epochs of frames decoded on the fly; the flow keeps an EPE term
     to the generated set's exact flow)."""
     base = row[: -len(E2E)]
-    init, weights = runs / "tsn" / base, REPO / a.flow_runs / base / "model.safetensors"
-    if not (init / "card.json").exists() or not weights.exists():
+    init, weights = runs / "tsn" / base, study_weights(base, a)
+    if not (init / "card.json").exists() or weights is None:
         return None
     model = runs / "tsn" / row
     t0 = time.time()

@@ -108,3 +108,25 @@ def test_gesture_rows_are_recorded_and_read_back_before_the_runs_cache(gesture, 
     (records / "tvl1.json").write_text("{not json")
     with pytest.raises(SystemExit, match="tvl1.json: not a row record"):
         gesture.load_row("tvl1", records, runs)
+
+
+def test_study_weights_are_kept_in_half_precision_and_found_by_the_gesture_study(flow, gesture, tmp_path):
+    import argparse
+
+    import torch
+
+    from miburi.flow.weights import load_state, read_card, save_state
+
+    runs, keep = tmp_path / "runs", tmp_path / "keep"
+    (runs / "flownext32").mkdir(parents=True)
+    state = {"w": torch.randn(4, 3), "n": torch.tensor(7)}
+    save_state(state, runs / "flownext32" / "model.safetensors", {"model": "flownext32", "width": 0.25, "steps": 5000})
+    assert flow.keep_weights(runs, keep, ["flownets", "flownext32"]) == [keep / "flownext32.safetensors"]
+    kept = load_state(keep / "flownext32.safetensors")
+    assert kept["w"].dtype == torch.float16 and kept["n"].dtype == torch.int64
+    assert torch.allclose(kept["w"].float(), state["w"], rtol=1e-3, atol=1e-4)
+    assert read_card(keep / "flownext32.safetensors")["steps"] == 5000
+    assert flow.keep_weights(runs, keep, ["flownext32"]) == []  # same steps: not copied again
+    a = argparse.Namespace(flow_runs=str(tmp_path / "gone"), flow_kept=str(keep))
+    assert gesture.study_weights("flownext32", a) == keep / "flownext32.safetensors"
+    assert gesture.study_weights("midflownext32", a) is None

@@ -35,10 +35,17 @@ def read_card(weights: str | Path) -> dict:
 
 def save_weights(model: nn.Module, path: str | Path, card: dict) -> None:
     """Write weights and card atomically; the card is written last so a card implies weights."""
+    save_state(model.state_dict(), path, card)
+
+
+def save_state(state: dict[str, torch.Tensor], path: str | Path, card: dict, *, dtype: torch.dtype | None = None) -> None:
+    """`save_weights` for a state dict; `dtype` casts floating tensors (fp16 halves a copy kept in git,
+    and loading casts back to the model's dtype)."""
     from safetensors.torch import save_file
 
     path = Path(path)
-    state = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    state = {k: (v.to(dtype) if dtype is not None and v.is_floating_point() else v).detach().contiguous().cpu()
+             for k, v in state.items()}
     with atomic_path(path) as tmp:
         save_file(state, str(tmp))
     atomic_write_text(card_path(path), json.dumps(card, indent=2, sort_keys=True) + "\n")
