@@ -231,3 +231,27 @@ def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():
     with torch.autocast("cpu", enabled=False):
         net(x).square().sum().backward()
     torch.testing.assert_close(got, net[0].weight.grad, rtol=1e-4, atol=1e-4)
+
+
+def test_two_ddp_ranks_on_the_cpu_train_the_same_weights_as_one_device(tmp_path):
+    """DDP (gloo, two CPU processes) splits each global batch across ranks; every rank draws the
+    global batch's augmentation and keeps its share, so the run is one device's run."""
+    from safetensors.torch import load_file
+
+    root = tmp_path / "clean"
+    generate_chairs(root, pairs=8, width=128, height=96, seed=2, workers=1, test_fraction=0.25, progress=False)
+    weights = {}
+    for devices in (2, 1):
+        out = tmp_path / f"run{devices}"
+        argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{root}:train",
+                "--steps", "4", "--batch", "4", "--crop", "64x96", "--workers", "0", "--threads", "1",
+                "--devices", str(devices), "--out", str(out), "--quiet"]
+        proc = subprocess.run([sys.executable, "-m", "miburi", *argv], capture_output=True, text=True, timeout=240,
+                              env={**os.environ, "OMP_NUM_THREADS": "1"})
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        weights[devices] = load_file(str(out / "model.safetensors"))
+    for k, w in weights[1].items():  # FlowNetS has no BatchNorm: nothing is per-rank
+        assert torch.allclose(weights[2][k], w, rtol=1e-4, atol=1e-6), k
+    with pytest.raises(MiburiError, match="multiple of the device count"):
+        train(TrainConfig(model="flownets", dataset=f"chairs:{root}:train", out=str(tmp_path / "odd"), steps=2,
+                          devices=2, **{**TINY, "batch": 3}))

@@ -129,16 +129,24 @@ def _sample(img: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
     return F.grid_sample(img.float(), grid.float(), mode="bilinear", padding_mode="zeros", align_corners=True)
 
 
-def geometric(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, cfg: AugmentConfig):
-    """Batched affine augmentation of (B,3,H,W) x2, (B,2,H,W), (B,H,W) to a (h, w) crop."""
+def geometric(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, cfg: AugmentConfig,
+              share: tuple[int, int] = (0, 1)):
+    """Batched affine augmentation of (B,3,H,W) x2, (B,2,H,W), (B,H,W) to a (h, w) crop.
+
+    `share` = (rank, world): the batch is rank's share (global positions rank, rank+world, ...) of a
+    global batch of B*world; every rank draws the global batch's parameters and keeps its own, so a
+    run on N devices augments each sample exactly as one device does.
+    """
     b, _, sh, sw = img1.shape
     h, w = crop_hw
     if h > sh or w > sw:
         raise DataError(f"sample of {sw}x{sh} is smaller than the training crop {w}x{h}")
     if not cfg.geometric:
-        return random_crop(img1, img2, flow, valid, crop_hw=crop_hw, generator=generator)
+        return random_crop(img1, img2, flow, valid, crop_hw=crop_hw, generator=generator, share=share)
     dev = img1.device
-    params = [sample_geometry(generator, src_hw=(sh, sw), crop_hw=crop_hw, cfg=cfg) for _ in range(b)]
+    rank, world = share
+    params = [sample_geometry(generator, src_hw=(sh, sw), crop_hw=crop_hw, cfg=cfg) for _ in range(b * world)]
+    params = params[rank::world]
     a1 = torch.stack([p[0] for p in params])
     c = torch.stack([p[1] for p in params])
     rel = torch.stack([p[2] for p in params])
@@ -165,37 +173,45 @@ def geometric(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, c
     return out1, out2, new_flow, new_valid
 
 
-def random_crop(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator):
+def random_crop(img1, img2, flow, valid, *, crop_hw, generator: torch.Generator, share: tuple[int, int] = (0, 1)):
     """Integer-offset crops (one per sample): exact, for the no-augmentation preset and eval."""
     b, _, sh, sw = img1.shape
     h, w = crop_hw
+    rank, world = share
+    offsets = [(int(torch.randint(0, sh - h + 1, (), generator=generator)),
+                int(torch.randint(0, sw - w + 1, (), generator=generator))) for _ in range(b * world)]
     outs = ([], [], [], [])
-    for i in range(b):
-        y = int(torch.randint(0, sh - h + 1, (), generator=generator))
-        x = int(torch.randint(0, sw - w + 1, (), generator=generator))
+    for i, (y, x) in enumerate(offsets[rank::world]):
         for o, t in zip(outs, (img1, img2, flow, valid)):
             o.append(t[i, ..., y : y + h, x : x + w])
     return tuple(torch.stack(o) for o in outs)
 
 
-def _per_sample(g: torch.Generator, b: int, lo: float, hi: float, device) -> torch.Tensor:
-    return (lo + (hi - lo) * torch.rand(b, generator=g)).to(device)
+def photometric(img1: torch.Tensor, img2: torch.Tensor, *, generator: torch.Generator, cfg: AugmentConfig,
+                share: tuple[int, int] = (0, 1)):
+    """The same colour change on both frames (brightness constancy survives), noise per frame.
 
-
-def photometric(img1: torch.Tensor, img2: torch.Tensor, *, generator: torch.Generator, cfg: AugmentConfig):
-    """The same colour change on both frames (brightness constancy survives), noise per frame."""
+    `share` as in `geometric`: the global batch's draws are made and this rank's kept."""
     if not cfg.photometric:
         return img1, img2
     b, dev, g = img1.shape[0], img1.device, generator
-    view = (b, 1, 1, 1)
-    sat = _per_sample(g, b, *cfg.saturation, dev).view(view)
-    contrast = (1 + _per_sample(g, b, *cfg.contrast, dev)).view(view)
-    bright = (torch.randn(b, generator=g) * cfg.brightness).to(dev).view(view)
-    color = (cfg.color[0] + (cfg.color[1] - cfg.color[0]) * torch.rand(b, 3, generator=g)).to(dev).view(b, 3, 1, 1)
-    rel = torch.exp(torch.randn(b, 3, generator=g) * cfg.rel_color).to(dev).view(b, 3, 1, 1)
-    gamma = _per_sample(g, b, *cfg.gamma, dev).view(view)
-    sigma = _per_sample(g, b, 0.0, cfg.noise, dev).view(view)
-    noise = [torch.randn(img1.shape, generator=g).to(dev) for _ in range(2)]
+    rank, world = share
+    n = b * world
+
+    def draw(t: torch.Tensor) -> torch.Tensor:  # (n, ...) global draws -> this rank's (b, ...) on the device
+        return t[rank::world].to(dev)
+
+    def uniform(lo: float, hi: float) -> torch.Tensor:
+        return draw(lo + (hi - lo) * torch.rand(n, generator=g)).view(b, 1, 1, 1)
+
+    sat = uniform(*cfg.saturation)
+    contrast = 1 + uniform(*cfg.contrast)
+    bright = draw(torch.randn(n, generator=g) * cfg.brightness).view(b, 1, 1, 1)
+    color = draw(cfg.color[0] + (cfg.color[1] - cfg.color[0]) * torch.rand(n, 3, generator=g)).view(b, 3, 1, 1)
+    rel = draw(torch.exp(torch.randn(n, 3, generator=g) * cfg.rel_color)).view(b, 3, 1, 1)
+    gamma = uniform(*cfg.gamma)
+    sigma = uniform(0.0, cfg.noise)
+    noise = [draw(torch.randn((n, *img1.shape[1:]), generator=g)) for _ in range(2)]
     outs = []
     for img, gain, n in ((img1, 1.0, noise[0]), (img2, rel, noise[1])):
         x = img.float()

@@ -73,8 +73,9 @@ class KeyedDataset(Dataset):
 class AugmentCollate:
     """Stacks good samples, augments them geometrically to the crop, and lists the bad ones."""
 
-    def __init__(self, *, crop_hw: tuple[int, int], augment: AugmentConfig, seed: int, names=None):
-        self.crop_hw, self.augment, self.seed, self.names = crop_hw, augment, seed, names
+    def __init__(self, *, crop_hw: tuple[int, int], augment: AugmentConfig, seed: int, names=None,
+                 share: tuple[int, int] = (0, 1)):
+        self.crop_hw, self.augment, self.seed, self.names, self.share = crop_hw, augment, seed, names, share
 
     def _name(self, index: int) -> str:
         return self.names[index] if self.names is not None else f"#{index}"
@@ -91,7 +92,7 @@ class AugmentCollate:
         for _, members in groups.items():
             stacked = [torch.stack([s[k] for _, s in members]) for k in range(4)]
             try:
-                parts.append(geometric(*stacked, crop_hw=self.crop_hw, generator=g, cfg=self.augment))
+                parts.append(geometric(*stacked, crop_hw=self.crop_hw, generator=g, cfg=self.augment, share=self.share))
             except DataError as exc:
                 bad += [(self._name(i), str(exc)) for i, _ in members]
         batch = {"step": step, "bad": bad, "size": sum(p[0].shape[0] for p in parts)}
@@ -122,7 +123,8 @@ class FlowDataModule(L.LightningDataModule):
             raise MiburiError(f"--batch {self.batch} must be a multiple of the device count {world}")
         sampler = StepBatchSampler(len(self.dataset), batch=self.batch, seed=self.seed, start=self.start,
                                    stop=self.stop, rank=rank, world=world)
-        collate = AugmentCollate(crop_hw=self.crop_hw, augment=self.augment, seed=self.seed, names=self.dataset.names)
+        collate = AugmentCollate(crop_hw=self.crop_hw, augment=self.augment, seed=self.seed, names=self.dataset.names,
+                                 share=(rank, world))
         return DataLoader(self.dataset, batch_sampler=sampler, collate_fn=collate, num_workers=self.workers,
                           worker_init_fn=_worker_init if self.workers else None,
                           multiprocessing_context="fork" if self.workers and sys.platform == "linux" else None,

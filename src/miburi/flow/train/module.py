@@ -92,7 +92,9 @@ class FlowTrainModule(L.LightningModule):
         lr = self.schedule.lr_at(step)
         for group in opt.param_groups:
             group["lr"] = lr
-        img1, img2 = photometric(batch["img1"], batch["img2"], generator=step_generator(self.seed, step, 2), cfg=self.augment)
+        share = (self.global_rank, self.trainer.world_size) if self._trainer is not None else (0, 1)
+        img1, img2 = photometric(batch["img1"], batch["img2"], generator=step_generator(self.seed, step, 2), cfg=self.augment,
+                                 share=share)
         out = self.model(img1, img2)
         loss, logs = multiscale_loss(out, batch["flow"], batch["valid"])
         value = float(loss.detach())

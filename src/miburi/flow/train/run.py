@@ -88,6 +88,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     start = int(ckpt["step"]) if ckpt else 0
     if stop_at is not None and stop_at < 1:
         raise MiburiError(f"--stop-at must be at least 1, got {stop_at}")
+    if cfg.devices < 1 or cfg.batch % cfg.devices:  # each rank takes an equal share of the global batch
+        raise MiburiError(f"--batch {cfg.batch} must be a multiple of the device count {cfg.devices}")
     stop = min(stop_at, schedule.steps) if stop_at else schedule.steps
     if start >= stop and stop < schedule.steps:
         print(f"{out}: already at step {start} (pause point {stop} of {schedule.steps}); nothing to do", file=sys.stderr)
