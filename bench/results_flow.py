@@ -462,7 +462,7 @@ def main(argv=None) -> int:
         if m not in rows:
             lines.append(f"| {m} (width {a.width:g}) | not trained yet | | | | | | |")
     threads = next(iter(rows.values()), {}).get("_threads", "?")
-    lines += ["", f"Equal budget: validation EPE on the whole test split, logged during training (bf16 forward) at step "
+    lines += ["", f"Equal budget: validation EPE on the whole test split, logged during training (in the training precision) at step "
               f"{step}. The other columns evaluate each network's latest exported weights ({col}; fp32) at the steps "
               f"listed. EPE over valid pixels of all test pairs; boundary = within 2 px of a flow jump > 1 px. "
               f"s = median of {a.repeats} forwards of one {w}x{h} pair after 2 warm-up, CPU, {threads} torch threads "
