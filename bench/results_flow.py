@@ -109,9 +109,10 @@ def evaluate_cached(spec: str, a, records: Path, runtime_hw) -> dict | None:
     row = json.loads(cache.read_text()) if cache.exists() else None
     if weights is not None and not weights.exists():
         return row
-    stamp = read_card(weights).get("steps") if weights else 0
-    if row is not None and row.get("_stamp") == stamp and row.get("_machine") == machine_description():
-        return row  # (a row timed on another machine is timed again here: one machine per runtime column)
+    stamp = read_card(weights).get("steps", 0) if weights else 0
+    if row is not None and (stamp < row.get("_stamp", 0) or
+                            (stamp == row.get("_stamp") and row.get("_machine") == machine_description())):
+        return row  # a deeper recorded run wins; a row timed on another machine is timed again here
     rep = build_report([spec], [f"Chairs-synth test=chairs:{a.data}:test"], runtime_hw=runtime_hw,
                        repeats=a.repeats, warmup=2, progress=False)
     row = rep["rows"][0]
@@ -135,8 +136,8 @@ def keep_weights(runs: Path, keep: Path, models: list[str]) -> list[Path]:
         if not src.exists():
             continue
         card = read_card(src)
-        if dst.exists() and read_card(dst).get("steps") == card.get("steps"):
-            continue
+        if dst.exists() and read_card(dst).get("steps", 0) >= card.get("steps", 0):
+            continue  # the kept copy is as deep or deeper (e.g. from a longer run on another machine)
         keep.mkdir(parents=True, exist_ok=True)
         save_state(load_state(src), dst, {**card, "dtype": "float16", "kept_from": str(src)}, dtype=torch.float16)
         kept.append(dst)
