@@ -38,7 +38,8 @@ def parse_args(argv=None):
                         "that no longer has runs/")
     p.add_argument("--docs", default="docs", help="where results.md and img/ live")
     p.add_argument("--keep", default="models/flow/study",
-                   help="fp16 copies of each network's latest weights + card, tracked in git for the gesture study")
+                   help="fp16 copies of each FlowNeXt network's latest weights + card, tracked in git for the gesture "
+                        "study (FlowNetS's 20k-step run is shipped in models/flow)")
     p.add_argument("--pairs", type=int, default=1000)
     p.add_argument("--size", default="256x192", help="WxH of the generated frames (Chairs is 512x384)")
     p.add_argument("--test-fraction", type=float, default=0.1)
@@ -412,7 +413,7 @@ def main(argv=None) -> int:
     rows = {}
     t = time.time()
     sync_records(runs, records, models)
-    for f in keep_weights(runs, Path(a.keep), models):
+    for f in keep_weights(runs, Path(a.keep), [m for m in models if m != "flownets"]):  # FlowNetS: models/flow
         print(f"kept {f} ({f.stat().st_size / 1e6:.1f} MB)", flush=True)
     for m in models:
         row = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, records, (h, w))

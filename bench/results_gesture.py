@@ -74,8 +74,9 @@ def miburi(*args: str, log: Path) -> None:
 
 
 def study_weights(net: str, a) -> Path | None:
-    """The flow study's weights of `net`: this machine's run, else the copy kept in git."""
-    for f in (REPO / a.flow_runs / net / "model.safetensors", REPO / a.flow_kept / f"{net}.safetensors"):
+    """The flow study's weights of `net`: this machine's run, else the copy kept in git, else the shipped one."""
+    shipped = REPO / "models" / "flow" / f"{net}_w0.25_chairs-synth.safetensors"  # FlowNetS's 20k-step run
+    for f in (REPO / a.flow_runs / net / "model.safetensors", REPO / a.flow_kept / f"{net}.safetensors", shipped):
         if f.exists():
             return f
     return None
