@@ -196,22 +196,22 @@ def photometric(img1: torch.Tensor, img2: torch.Tensor, *, generator: torch.Gene
         return img1, img2
     b, dev, g = img1.shape[0], img1.device, generator
     rank, world = share
-    n = b * world
+    total = b * world  # the global batch
 
-    def draw(t: torch.Tensor) -> torch.Tensor:  # (n, ...) global draws -> this rank's (b, ...) on the device
+    def draw(t: torch.Tensor) -> torch.Tensor:  # (total, ...) global draws -> this rank's (b, ...) on the device
         return t[rank::world].to(dev)
 
     def uniform(lo: float, hi: float) -> torch.Tensor:
-        return draw(lo + (hi - lo) * torch.rand(n, generator=g)).view(b, 1, 1, 1)
+        return draw(lo + (hi - lo) * torch.rand(total, generator=g)).view(b, 1, 1, 1)
 
     sat = uniform(*cfg.saturation)
     contrast = 1 + uniform(*cfg.contrast)
-    bright = draw(torch.randn(n, generator=g) * cfg.brightness).view(b, 1, 1, 1)
-    color = draw(cfg.color[0] + (cfg.color[1] - cfg.color[0]) * torch.rand(n, 3, generator=g)).view(b, 3, 1, 1)
-    rel = draw(torch.exp(torch.randn(n, 3, generator=g) * cfg.rel_color)).view(b, 3, 1, 1)
+    bright = draw(torch.randn(total, generator=g) * cfg.brightness).view(b, 1, 1, 1)
+    color = draw(cfg.color[0] + (cfg.color[1] - cfg.color[0]) * torch.rand(total, 3, generator=g)).view(b, 3, 1, 1)
+    rel = draw(torch.exp(torch.randn(total, 3, generator=g) * cfg.rel_color)).view(b, 3, 1, 1)
     gamma = uniform(*cfg.gamma)
     sigma = uniform(0.0, cfg.noise)
-    noise = [draw(torch.randn((n, *img1.shape[1:]), generator=g)) for _ in range(2)]
+    noise = [draw(torch.randn((total, *img1.shape[1:]), generator=g)) for _ in range(2)]
     outs = []
     for img, gain, n in ((img1, 1.0, noise[0]), (img2, rel, noise[1])):
         x = img.float()
