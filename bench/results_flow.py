@@ -217,10 +217,13 @@ def cost_claims(rows: dict[str, dict]) -> list[str]:
     return out
 
 
-def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None) -> list[str]:
+def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None,
+           curve: dict[str, dict[int, float]] | None = None) -> list[str]:
     """The paper's Chairs claims, each checked against this run's numbers (not asserted).
 
-    `at`: each network's EPE at the equal-budget step; without it, the final weights' EPE.
+    `curve`: validation EPE by step; each claim compares its two networks at the deepest step both
+    have reached (an equal budget per pair, so two networks trained further are compared there).
+    `at`: otherwise, each network's EPE at one equal-budget step; without either, the final weights'.
     """
     def epe(k):
         if at is not None and k in MODELS:
@@ -237,21 +240,24 @@ def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None) 
     ]
     zero = epe("zero")
 
-    def learnt(k):  # 5 % better than predicting no motion: past FlowNet's initial plateau
-        return zero is None or epe(k) < 0.95 * zero
-
     for text, a_, b_ in checks:
-        if epe(a_) is None or epe(b_) is None:
+        shared = set(curve.get(a_, {})) & set(curve.get(b_, {})) if curve else set()
+        if shared:
+            step = max(shared)
+            ea, eb, where = curve[a_][step], curve[b_][step], f" at step {step}"
+        else:
+            ea, eb, where = epe(a_), epe(b_), ""
+        if ea is None or eb is None:
             out.append(f"- {text}: not measured")
             continue
-        head = f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here {epe(a_):.2f} vs {epe(b_):.2f}"
-        left = [k for k in (a_, b_) if learnt(k)]
+        head = f"- {text} (paper {PAPER_CHAIRS[a_]:.2f} vs {PAPER_CHAIRS[b_]:.2f}): here {ea:.2f} vs {eb:.2f}{where}"
+        left = [k for k, e in ((a_, ea), (b_, eb)) if zero is None or e < 0.95 * zero]
         if not left:
             out.append(f"{head} -> **not testable**: both networks are within 5 % of zero flow ({zero:.2f}), i.e. "
                        "still on the initial plateau where they predict little motion")
             continue
         paper = PAPER_CHAIRS[a_] < PAPER_CHAIRS[b_]
-        verdict = "holds" if (epe(a_) < epe(b_)) == paper else "does not hold"
+        verdict = "holds" if (ea < eb) == paper else "does not hold"
         if len(left) == 1:
             stuck = b_ if left == [a_] else a_
             out.append(f"{head} -> **{verdict} at this budget** only in the sense that {NAMES[left[0]]} left the "
@@ -482,8 +488,10 @@ def main(argv=None) -> int:
                   + ", ".join(f"{m} {r:.1f}" for m, r in rates.items() if r) + ".", ""]
     if failures:
         lines += ["Failed runs: " + "; ".join(f"{m}: {e}" for m, e in failures.items()), ""]
-    lines += [f"Paper claims (Chairs) checked at this scale, on the equal-budget EPE at step {step}:", "",
-              *claims(rows, col, at), "",
+    lines += ["Paper claims (Chairs) checked at this scale, each on the validation EPE of its two networks at the "
+              "deepest step both have reached (an equal budget per pair, on the one shared schedule); "
+              "a network counts as off FlowNet's initial plateau when it is 5 % better than zero flow:", "",
+              *claims(rows, col, at, curve), "",
               f"Caveat: {step} steps of batch {a.batch} are {(step or 0) * a.batch / (600_000 * 8):.2%} of the pairs S_short "
               f"shows a network, at width {a.width:g} (params in the table), on a generated stand-in for Chairs: "
               "the networks are far from converged, and the ranking of architectures may change with the full "

@@ -130,3 +130,13 @@ def test_study_weights_are_kept_in_half_precision_and_found_by_the_gesture_study
     a = argparse.Namespace(flow_runs=str(tmp_path / "gone"), flow_kept=str(keep))
     assert gesture.study_weights("flownext32", a) == keep / "flownext32.safetensors"
     assert gesture.study_weights("midflownext32", a) is None
+
+
+def test_flow_claims_compare_each_pair_at_its_deepest_shared_step(flow):
+    rows = {"zero": {"method": "zero flow", "seconds": 0.0, "params": 0, "col": 6.0}}
+    curve = {"flownets": {1000: 6.0, 2000: 5.0, 3000: 4.0}, "flownext32": {1000: 6.0, 2000: 5.5, 3000: 4.5},
+             "attflownext32": {1000: 5.9, 2000: 5.2}}
+    out = "\n".join(flow.claims(rows, "col", curve=curve))
+    assert "FlowNeXt32 beats FlowNetS on Chairs (paper 2.58 vs 2.71): here 4.50 vs 4.00 at step 3000 -> **does not hold**" in out
+    assert "AttFlowNeXt32 beats FlowNeXt32 (paper 1.94 vs 2.58): here 5.20 vs 5.50 at step 2000 -> **holds**" in out
+    assert "MidFlowNeXt32 beats FlowNeXt32: not measured" in out
