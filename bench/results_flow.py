@@ -269,14 +269,17 @@ def claims(rows: dict[str, dict], col: str, at: dict[str, float] | None = None,
     nets = [k for k in MODELS if epe(k) is not None and k in rows]
     if epe("zero") is not None and nets:
         gains = ", ".join(f"{rows[k]['method'].split(' (')[0]} {100 * (1 - epe(k) / epe('zero')):+.0f} %" for k in nets)
-        out.append(f"- learnt beyond predicting no motion (EPE change vs zero flow {epe('zero'):.2f}; negative = worse): {gains}")
+        out.append(f"- learnt beyond predicting no motion (EPE change vs zero flow {epe('zero'):.2f}"
+                   f"{' at the step every network has reached' if at is not None else ''}; negative = worse): {gains}")
     classical = [k for k in rows if k not in MODELS and k != "zero" and rows[k].get(col) is not None]
     if nets and classical:
-        best_net = min(nets, key=epe)
-        best_cl = min(classical, key=epe)
+        final = lambda k: rows[k][col]  # noqa: E731 - each method's latest weights, not an equal budget
+        best_net = min(nets, key=final)
+        best_cl = min(classical, key=final)
         fastest_net = min(nets, key=lambda k: rows[k]["seconds"])
-        out.append(f"- deep vs classical accuracy: best network {rows[best_net]['method']} {epe(best_net):.2f}, "
-                   f"best classical {rows[best_cl]['method']} {epe(best_cl):.2f}")
+        out.append(f"- deep vs classical accuracy: best network {rows[best_net]['method']} {final(best_net):.2f} "
+                   f"(latest weights, {rows[best_net].get('_stamp', '?')} steps), best classical "
+                   f"{rows[best_cl]['method']} {final(best_cl):.2f}")
         tv = rows.get("tvl1")
         if tv:
             out.append(f"- deep flow is faster than TV-L1 (the paper's premise): {rows[fastest_net]['method']} "
@@ -453,7 +456,7 @@ def main(argv=None) -> int:
         f"Training (identical for every network): width {a.width:g}, one schedule of {a.steps} steps of batch {a.batch}, "
         f"crop {a.crop}, Adam lr {a.lr:g} halved at {miles} (S_short's fractions), FlowNet augmentation, multi-scale "
         f"EPE loss, precision {some.get('precision', '?')}, seed {a.seed}, one torch thread. Each run is spent in "
-        f"slices (`--stop-at`, this time {a.stop_at}); the learning rate is the same for every network up to step "
+        f"slices (`--stop-at`; each network's depth is its 'steps trained'); the learning rate is the same for every network up to step "
         f"{round(a.steps / 2)}, so validation EPE at a shared step is an equal-budget comparison.", "",
         f"| Method | EPE @ step {step or '-'} (equal budget) | steps trained | {col} EPE | boundary EPE | params | "
         f"s per pair @ {w}x{h} | train pairs/s |",
@@ -493,6 +496,8 @@ def main(argv=None) -> int:
               "a network counts as off FlowNet's initial plateau when it is 5 % better than zero flow:", "",
               *claims(rows, col, at, curve), "",
               f"Caveat: {step} steps of batch {a.batch} are {(step or 0) * a.batch / (600_000 * 8):.2%} of the pairs S_short "
+              f"(the deepest run here, {max((c['steps'] for c in cards.values()), default=0)} steps: "
+              f"{max((c['steps'] for c in cards.values()), default=0) * a.batch / (600_000 * 8):.2%}) "
               f"shows a network, at width {a.width:g} (params in the table), on a generated stand-in for Chairs: "
               "the networks are far from converged, and the ranking of architectures may change with the full "
               "schedule. The paper's numbers are not expected here; what can be checked is the direction of each claim."
