@@ -12,6 +12,8 @@ import time
 
 import torch
 
+from miburi.flow.runtime import has_fast_bf16
+
 from .sections import Context, Section
 
 
@@ -47,16 +49,20 @@ def run(ctx: Context) -> dict:
     threads = torch.get_num_threads()
     sizes = {"fp32": cfg.matmul_n, "bf16": 2 * cfg.matmul_n}  # bf16 runs ~6x faster: a longer kernel
     out: dict = {"threads": threads, "matmul_n": sizes, "repeats": cfg.matmul_repeats}
+    # without bf16 units (e.g. AVX2 only) bf16 is emulated: minutes per matmul, and no ceiling to speak of
+    kinds = [("fp32", torch.float32)] + ([("bf16", torch.bfloat16)] if has_fast_bf16() else [])
+    if not has_fast_bf16():
+        ctx.log("  matmul bf16: skipped (no AMX/AVX512-BF16 on this CPU; bf16 rows run in fp32)")
     for t in sorted({1, threads}):
         torch.set_num_threads(t)
         try:
-            for name, dtype in (("fp32", torch.float32), ("bf16", torch.bfloat16)):
+            for name, dtype in kinds:
                 value = matmul_gflops(sizes[name], dtype, repeats=cfg.matmul_repeats)
                 out[f"{name}_gflops_{t}t"] = round(value, 1)
                 ctx.log(f"  matmul {name} {sizes[name]}^2, {t} thread(s): {value:.0f} GFLOP/s")
         finally:
             torch.set_num_threads(threads)
-    out["fp32_gflops"], out["bf16_gflops"] = out[f"fp32_gflops_{threads}t"], out[f"bf16_gflops_{threads}t"]
+    out["fp32_gflops"], out["bf16_gflops"] = out[f"fp32_gflops_{threads}t"], out.get(f"bf16_gflops_{threads}t")
     out["copy_gbps"] = round(copy_gbps(repeats=cfg.matmul_repeats), 1)
     ctx.log(f"  copy: {out['copy_gbps']:.1f} GB/s")
     return out
@@ -73,10 +79,13 @@ def markdown(res: dict, ctx: Context) -> str:
     t = res["threads"]
     rows = ["| precision | matmul n | 1 thread GFLOP/s | %d threads GFLOP/s |" % t, "|---|---:|---:|---:|"]
     for p in ("fp32", "bf16"):
+        if res.get(f"{p}_gflops_1t") is None:
+            rows.append(f"| {p} | - | not measured: no bf16 units | - |")
+            continue
         rows.append(f"| {p} | {res['matmul_n'][p]} | {res[f'{p}_gflops_1t']:.0f} | {res[f'{p}_gflops_{t}t']:.0f} |")
+    balance = [f"{p} {res[f'{p}_gflops'] / res['copy_gbps']:.0f} FLOP/byte" for p in ("bf16", "fp32") if res.get(f"{p}_gflops")]
     rows.append(f"\nCopy bandwidth ({t} threads, 256 MiB fp32, read+write): {res['copy_gbps']:.1f} GB/s; "
-                f"machine balance bf16 {res['bf16_gflops'] / res['copy_gbps']:.0f} FLOP/byte, "
-                f"fp32 {res['fp32_gflops'] / res['copy_gbps']:.0f} FLOP/byte.")
+                f"machine balance {', '.join(balance)}.")
     return "\n".join(rows) + "\n\n" + header(ctx.env, best_of=res["repeats"], threads=t)
 
 
