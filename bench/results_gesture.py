@@ -262,11 +262,17 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def measured_on(rows: list[dict], cpu: str) -> str:
+def this_machine() -> str:
+    from miburi.flow.train.export import cpu_name
+
+    return f"{cpu_name()}, {os.cpu_count()} cores"
+
+
+def measured_on(rows: list[dict]) -> str:
     """Which machine and day each row comes from: rows accumulate over sessions and machines."""
     seen: dict[str, list[str]] = {}
     for r in rows:
-        where = f"{r.get('machine', f'{cpu}, {os.cpu_count()} cores')} on {r.get('date', dt.date.today().isoformat())}"
+        where = f"{r.get('machine') or this_machine()} on {r.get('date', dt.date.today().isoformat())}"
         seen.setdefault(where, []).append(r["row"])
     return "; ".join(f"{where} ({', '.join(names)})" for where, names in seen.items()) or "-"
 
@@ -276,10 +282,9 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     md, csv_text = table(rows, missing)
     (docs / "results_gesture.csv").write_text(csv_text)
     plot(rows, docs / "img" / "gesture_speed_accuracy.png")
-    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
     body = "\n".join([
         BEGIN, "",
-        "Produced by `make results-gesture` (`bench/results_gesture.py`); rows measured on " + measured_on(rows, cpu)
+        "Produced by `make results-gesture` (`bench/results_gesture.py`); rows measured on " + measured_on(rows)
         + ". Each row's build time (flow extraction + training + both evaluations, "
         "1 thread, sharing the CPU with other jobs) is in `" + a.records + "/<row>.json` with its date; stages resume, "
         "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
@@ -316,16 +321,12 @@ def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> 
     return None
 
 
-def save_row(result: dict, a, records: Path, runs: Path) -> None:
+def save_row(result: dict, a, records: Path) -> None:
     from miburi.utils.atomic import atomic_write_text
 
-    cpu = next((ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")), "?")
-    result = {**result, "date": dt.date.today().isoformat(), "machine": f"{cpu}, {os.cpu_count()} cores",
+    result = {**result, "date": dt.date.today().isoformat(), "machine": this_machine(),
               "data": a.data, "unseen_data": a.unseen}
-    text = json.dumps(result, indent=1) + "\n"
-    for d in (records, runs / "rows"):
-        d.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(d / f"{result['row']}.json", text)
+    atomic_write_text(records / f"{result['row']}.json", json.dumps(result, indent=1) + "\n")
 
 
 def main(argv=None) -> int:
@@ -343,7 +344,7 @@ def main(argv=None) -> int:
         if result is None and not a.report_only:
             result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
             if result is not None:
-                save_row(result, a, records, runs)
+                save_row(result, a, records)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
     write_docs(rows, missing, a, time.time() - t0)

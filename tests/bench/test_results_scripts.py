@@ -99,7 +99,7 @@ def test_gesture_rows_are_recorded_and_read_back_before_the_runs_cache(gesture, 
 
     records, runs = tmp_path / "records", tmp_path / "runs"
     a = argparse.Namespace(data="data/x", unseen="data/y")
-    gesture.save_row({"row": "dis-fast", "test": {"accuracy": 0.5}, "unseen": {"accuracy": 0.4}}, a, records, runs)
+    gesture.save_row({"row": "dis-fast", "test": {"accuracy": 0.5}, "unseen": {"accuracy": 0.4}}, a, records)
     rec = json.loads((records / "dis-fast.json").read_text())
     assert rec["date"] and rec["machine"] and rec["unseen_data"] == "data/y"
     assert gesture.load_row("dis-fast", records, runs)["unseen"]["accuracy"] == 0.4
