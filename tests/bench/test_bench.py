@@ -8,6 +8,7 @@ from miburi.bench import sections as sec
 from miburi.bench.timing import measure
 from miburi.cli.main import main
 from miburi.errors import MiburiError
+from miburi.flow.precision import cpu_has_bf16
 
 TINY = ["bench", "--models", "flownets@0.25", "--deployed", "flownets@0.25", "--zoo", "spynet@0.25", "--sizes", "96x64",
         "--configs", "fp32:eager,bf16:eager", "--classical", "dis-ultrafast", "--train-size", "96x64",
@@ -26,7 +27,8 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
     focus = [r for r in doc["flow"] if r["model"] == "flownets" and r["batch"] == 1]
     batched = [r for r in doc["flow"] if r["batch"] == 16]  # the deployed network, a clip's pairs at a time
     zoo = [r for r in doc["flow"] if r["model"] == "spynet"]
-    assert len(focus) == 2 and len(batched) == 2 and len(zoo) == 1  # the zoo network: one config only
+    n_configs = 2 if cpu_has_bf16() else 1  # without bf16 units the bf16 row is the fp32 one
+    assert len(focus) == n_configs and len(batched) == n_configs and len(zoo) == 1  # the zoo network: one config only
     assert zoo[0]["backend"] == "eager" and zoo[0]["width"] == 0.25
     assert all(r["model"] == "flownets" and r["gflops"] == focus[0]["gflops"] for r in batched)  # per pair
     for row in doc["flow"]:
@@ -204,3 +206,14 @@ def test_zoo_sizes_flag():
     assert build_config(parse(["bench", "--zoo-sizes", "all"])).zoo_sizes == [(320, 240), (512, 384), (640, 480)]
     assert build_config(parse(["bench", "--sizes", "96x64", "--zoo-sizes", "all"])).zoo_sizes == [(96, 64)]
     assert build_config(parse(["bench", "--zoo-sizes", "640x480"])).zoo_sizes == [(640, 480)]
+
+
+def test_bf16_rows_become_fp32_rows_on_a_cpu_without_bf16_units(monkeypatch):
+    import miburi.flow.precision as precision
+    from miburi.bench.flow_nets import _cpu_configs
+
+    both = [("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile")]
+    monkeypatch.setattr(precision, "cpu_has_bf16", lambda: False)
+    assert _cpu_configs(both) == [("fp32", "eager"), ("fp32", "compile")]
+    monkeypatch.setattr(precision, "cpu_has_bf16", lambda: True)
+    assert _cpu_configs(both) == both
