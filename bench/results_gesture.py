@@ -34,7 +34,11 @@ LABEL = {"idt": "iDT + FV + SVM", "tvl1": "TSN / TV-L1", "dis-medium": "TSN / DI
 E2E = "-e2e"  # suffix of a row that fine-tunes its fixed-flow row's TSN and network together
 LABEL.update({f"{n}{E2E}": f"{LABEL[n]}, end-to-end" for n in NETWORKS})
 PAPER.update({f"{n}{E2E}": PAPER[n] for n in NETWORKS if n in PAPER})  # the paper's rows are all end-to-end
-DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS)]
+BNI = "-bninception"  # suffix: the paper's backbone over a fixed-flow row's cache, the small backbone's other point
+LABEL.update({f"{n}{BNI}": LABEL[n].replace("TSN", "TSN (BN-Inception)", 1)
+              for n in ("dis-medium", "dis-fast", "tvl1", *NETWORKS)})
+DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
+                f"flownext32{BNI}"]
 
 
 def parse_args(argv=None):
@@ -55,6 +59,7 @@ def parse_args(argv=None):
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
     p.add_argument("--epochs", type=float, default=80)
     p.add_argument("--e2e-epochs", type=float, default=10, help="end-to-end fine-tuning of a fixed-flow row's model")
+    p.add_argument("--bni-epochs", type=float, help="epochs of a BN-Inception row (default: --epochs, the small rows' budget)")
     p.add_argument("--idt-size", default="160x120")
     p.add_argument("--idt-gmm", type=int, default=64)
     p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
@@ -110,16 +115,20 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
                "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
                "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
                "--epochs", str(a.e2e_epochs), "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
-    return {"row": row, "model": str(model), "build_s": time.time() - t0, **evaluate(model, a, runs, row)}
+    return {"row": row, "model": str(model), "backbone": "small", "epochs": a.e2e_epochs, "build_s": time.time() - t0,
+            **evaluate(model, a, runs, row)}
 
 
 def tsn_row(row: str, a, runs: Path) -> dict | None:
     if row.endswith(E2E):
         return e2e_row(row, a, runs)
-    fa = flow_args(row, a)
+    flow, backbone, epochs = row, ["--backbone", "small"], a.epochs
+    if row.endswith(BNI):  # same flow cache and recipe, the paper's backbone at the small one's 112 px crops
+        flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs or a.epochs
+    fa = flow_args(flow, a)
     if fa is None:
         return None
-    cache, model = runs / "cache" / row, runs / "tsn" / row
+    cache, model = runs / "cache" / flow, runs / "tsn" / row
     t0 = time.time()
     miburi("gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy",
            "--out", str(cache), "--quiet", log=runs / f"{row}.log")
@@ -127,9 +136,10 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
     if not (model / "card.json").exists():  # a killed run continues from its checkpoint
         resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
         miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", f"cache:{cache}",
-               *(["--flow-weights", weights] if weights else []), "--backbone", "small", "--optimizer", "adam", "--epochs", str(a.epochs),
+               *(["--flow-weights", weights] if weights else []), *backbone, "--optimizer", "adam", "--epochs", str(epochs),
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
-    return {"row": row, "model": str(model), "build_s": time.time() - t0, **evaluate(model, a, runs, row)}
+    return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
+            **evaluate(model, a, runs, row)}
 
 
 def evaluate(model: Path, a, runs: Path, row: str) -> dict:
@@ -215,6 +225,10 @@ def findings(rows: list[dict]) -> list[str]:
     for n in NETWORKS:
         if n in acc and f"{n}{E2E}" in acc:
             pair(f"end-to-end training helps {LABEL[n]}", f"{n}{E2E}", n, "the paper trains end to end")
+    for big in [r for r in acc if r.endswith(BNI) and r[: -len(BNI)] in acc]:
+        small = big[: -len(BNI)]
+        out.append(f"- our CPU backbone choice, small vs BN-Inception (the paper's) over the same {LABEL[small][6:]} flow: "
+                   f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video")
     att = net("attflownext32")
     if att in acc and "tvl1" in acc:
         same = abs(acc[att] - acc["tvl1"]) <= 2.0
@@ -289,8 +303,10 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "1 thread, sharing the CPU with other jobs) is in `" + a.records + "/<row>.json` with its date; stages resume, "
         "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
         "rather than starting over. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
-        + a.unseen + "` (other people, another generator seed). TSN: small backbone, K=3, 112 px, "
-        f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; flow computed at {a.size} and pooled by "
+        + a.unseen + "` (other people, another generator seed). TSN: small backbone (BN-Inception in its own rows, at "
+        f"{a.bni_epochs or a.epochs:g} epochs), K=3, 112 px, "
+        f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; end-to-end rows: "
+        f"{a.e2e_epochs:g} epochs from the fixed-flow row's TSN (Adam 1e-4, flow network 1e-5, + 0.1 x EPE to the exact flow); flow computed at {a.size} and pooled by "
         f"{a.pool} (TV-L1 at {a.tvl1_size}: OpenCV's default solver, as TSN's extraction, costs ~0.37 s per pair "
         "there, ~6.8 h of one core for the two sets; cheaper settings are no stand-in: 4 scales/2 warps or eps 0.05 "
         "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "

@@ -72,6 +72,9 @@ def test_gesture_findings_quote_the_papers_table_iv(gesture):
     assert "TSN/DIS-medium beats TSN/DIS-fast" in out and "80.0 vs 60.0 % on unseen people -> **holds**" in out
     assert "iDT+FV+SVM is more accurate than TSN (TSN / DIS-medium) (paper, TSN/TV-L1: 98.3 vs 96.9): here 70.0 vs 80.0" in out
     assert "end-to-end training helps TSN / FlowNetS" in out and "50.0 vs 20.0" in out
+    out = "\n".join(gesture.findings([row("flownext32", 0.7), row("flownext32-bninception", 0.75)]))
+    assert "small vs BN-Inception (the paper's) over the same FlowNeXt32 flow: 70.0 vs 75.0 %" in out
+    assert gesture.LABEL["flownext32-bninception"] == "TSN (BN-Inception) / FlowNeXt32"
 
 
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
@@ -140,3 +143,17 @@ def test_flow_claims_compare_each_pair_at_its_deepest_shared_step(flow):
     assert "FlowNeXt32 beats FlowNetS on Chairs (paper 2.58 vs 2.71): here 4.50 vs 4.00 at step 3000 -> **does not hold**" in out
     assert "AttFlowNeXt32 beats FlowNeXt32 (paper 1.94 vs 2.58): here 5.20 vs 5.50 at step 2000 -> **holds**" in out
     assert "MidFlowNeXt32 beats FlowNeXt32: not measured" in out
+
+
+def test_a_bn_inception_row_trains_the_papers_backbone_on_its_flow_rows_cache(gesture, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(gesture, "miburi", lambda *args, log: calls.append(args))
+    monkeypatch.setattr(gesture, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    a = gesture.parse_args(["--flow-runs", str(tmp_path / "gone"), "--bni-epochs", "20"])
+    res = gesture.tsn_row("dis-fast-bninception", a, tmp_path)
+    extract, train = calls
+    assert extract[extract.index("--out") + 1] == str(tmp_path / "cache" / "dis-fast")  # the small row's cache
+    assert train[train.index("--flow") + 1] == f"cache:{tmp_path / 'cache' / 'dis-fast'}"
+    assert train[train.index("--backbone") + 1] == "bninception" and train[train.index("--input-size") + 1] == "112"
+    assert train[train.index("--out") + 1] == str(tmp_path / "tsn" / "dis-fast-bninception")
+    assert res["backbone"] == "bninception" and res["epochs"] == 20
