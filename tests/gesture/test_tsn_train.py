@@ -235,3 +235,23 @@ def test_gt_cache_holds_the_exact_flow_at_the_cache_size(generated, tmp_path):
     scale = np.array([32 / W, 32 / H])
     assert np.allclose(cached[2].mean(axis=(1, 2)), full.mean(axis=(0, 1)) * scale, atol=2e-2)
     assert gtcache_main(["--dataset", f"miburi:{generated}", "--size", "32x32", "--out", str(out), "--quiet"]) == 0
+
+
+def test_end_to_end_backward_through_a_bn_block_network_from_decoded_frames(tmp_path):
+    """Decoded frames arrive as channels-last views; backward through FlowNeXt on them segfaulted
+    (torch 2.13, CPU), killing `--end-to-end` at its first step. A subprocess, so a crash fails here."""
+    import subprocess
+    import sys
+
+    code = (
+        "import torch\n"
+        "from miburi.flow.models import create_model\n"
+        "from miburi.gesture.tsn.flowstack import compute_flow, frames_tensor\n"
+        "net = create_model('flownext32', width=0.25).eval()\n"
+        "fr = torch.randint(0, 255, (4, 48, 64, 3), dtype=torch.uint8)\n"
+        "flow = compute_flow(net, frames_tensor(fr[:2]), frames_tensor(fr[2:]), batch=2)\n"
+        "flow.abs().mean().backward()\n"
+        "assert all(p.grad is not None for p in net.parameters() if p.requires_grad)\n"
+        "print('backward ok')\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and "backward ok" in res.stdout, res.stderr[-2000:]

@@ -19,6 +19,8 @@ def compute_flow(method: torch.nn.Module, img1: torch.Tensor, img2: torch.Tensor
     Gradients flow when enabled (end-to-end training)."""
     if img1.shape[0] == 0:
         raise DataError("no frame pairs to compute flow for")
+    if torch.is_grad_enabled():  # frames_tensor gives channels-last views; torch 2.13's CPU backward of the
+        img1, img2 = img1.contiguous(), img2.contiguous()  # BN-block networks segfaults on them (FlowNetS does not)
     out = [method(img1[i:i + batch], img2[i:i + batch])["flow"] for i in range(0, img1.shape[0], batch)]
     return torch.cat(out).float()
 
