@@ -15,6 +15,7 @@ import csv
 import datetime as dt
 import io
 import json
+import math
 import os
 import shlex
 import subprocess
@@ -212,15 +213,16 @@ def findings(rows: list[dict]) -> list[str]:
          "dis-medium", "dis-fast", "the paper's thesis")
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
     pair(f"iDT+FV+SVM is more accurate than TSN ({LABEL[ref]})", "idt", ref, "paper, TSN/TV-L1: 98.3 vs 96.9")
-    def net(n):  # the paper trains every network end to end: that row once it exists
-        return f"{n}{E2E}" if f"{n}{E2E}" in acc else n
+    def net(*names):  # the paper trains every network end to end: those rows once all of them exist, like with like
+        both = all(f"{n}{E2E}" in acc for n in names)
+        return [f"{n}{E2E}" if both else n for n in names]
 
-    pair("TSN/FlowNetS falls well short of TSN/TV-L1", "tvl1", net("flownets"), "paper 96.9 vs 73.9")
-    pair("a stronger extractor helps: TSN/FlowNeXt32 beats TSN/FlowNetS", net("flownext32"), net("flownets"),
+    pair("TSN/FlowNetS falls well short of TSN/TV-L1", "tvl1", *net("flownets"), "paper 96.9 vs 73.9")
+    pair("a stronger extractor helps: TSN/FlowNeXt32 beats TSN/FlowNetS", *net("flownext32", "flownets"),
          "paper 92.1 vs 73.9")
-    pair("attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32", net("attflownext32"), net("flownext32"),
+    pair("attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32", *net("attflownext32", "flownext32"),
          "paper 96.9 vs 92.1")
-    pair("midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32", net("midflownext32"), net("flownext32"),
+    pair("midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32", *net("midflownext32", "flownext32"),
          "paper 96.9 vs 92.1")
     for n in NETWORKS:
         if n in acc and f"{n}{E2E}" in acc:
@@ -229,7 +231,7 @@ def findings(rows: list[dict]) -> list[str]:
         small = big[: -len(BNI)]
         out.append(f"- our CPU backbone choice, small vs BN-Inception (the paper's) over the same {LABEL[small][6:]} flow: "
                    f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video")
-    att = net("attflownext32")
+    att = net("attflownext32")[0]
     if att in acc and "tvl1" in acc:
         same = abs(acc[att] - acc["tvl1"]) <= 2.0
         out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc[att]:.1f} vs "
@@ -258,13 +260,14 @@ def plot(rows: list[dict], path: Path) -> None:
         if sec is None:
             continue
         ax.scatter(sec, 100 * r["unseen"]["accuracy"], s=40)
-        ax.annotate(LABEL[r["row"]], (sec, 100 * r["unseen"]["accuracy"]), fontsize=8, xytext=(4, 3),
+        below = r["row"].endswith(E2E)  # beside its fixed-flow row: label under the point
+        ax.annotate(LABEL[r["row"]], (sec, 100 * r["unseen"]["accuracy"]), fontsize=8, xytext=(4, -10 if below else 3),
                     textcoords="offset points")
     ax.set_xscale("log")
-    from matplotlib.ticker import FormatStrFormatter
+    from matplotlib.ticker import FormatStrFormatter, FuncFormatter
 
     ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
-    ax.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if round(v / 10 ** math.floor(math.log10(v))) in (2, 3, 5) else ""))
     ax.margins(x=0.25, y=0.15)
     ax.set_xlabel("seconds per video on this CPU (flow + TSN, log)")
     ax.set_ylabel("accuracy on unseen people (%)")
@@ -291,6 +294,12 @@ def measured_on(rows: list[dict]) -> str:
     return "; ".join(f"{where} ({', '.join(names)})" for where, names in seen.items()) or "-"
 
 
+def epochs_of(rows: list[dict], suffix: str, default: float) -> str:
+    """The epochs the rows with this suffix were trained for, as recorded (a later run's flags may differ)."""
+    seen = sorted({float(r["epochs"]) for r in rows if r["row"].endswith(suffix) and r.get("epochs") is not None})
+    return "/".join(f"{e:g}" for e in seen or [default])
+
+
 def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     docs = REPO / a.docs
     md, csv_text = table(rows, missing)
@@ -304,9 +313,9 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
         "rather than starting over. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
         + a.unseen + "` (other people, another generator seed). TSN: small backbone (BN-Inception in its own rows, at "
-        f"{a.bni_epochs or a.epochs:g} epochs), K=3, 112 px, "
+        f"{epochs_of(rows, BNI, a.bni_epochs or a.epochs)} epochs), K=3, 112 px, "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; end-to-end rows: "
-        f"{a.e2e_epochs:g} epochs from the fixed-flow row's TSN (Adam 1e-4, flow network 1e-5, + 0.1 x EPE to the exact flow); flow computed at {a.size} and pooled by "
+        f"{epochs_of(rows, E2E, a.e2e_epochs)} epochs from the fixed-flow row's TSN (Adam 1e-4, flow network 1e-5, + 0.1 x EPE to the exact flow); flow computed at {a.size} and pooled by "
         f"{a.pool} (TV-L1 at {a.tvl1_size}: OpenCV's default solver, as TSN's extraction, costs ~0.37 s per pair "
         "there, ~6.8 h of one core for the two sets; cheaper settings are no stand-in: 4 scales/2 warps or eps 0.05 "
         "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "

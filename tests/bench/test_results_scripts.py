@@ -72,6 +72,9 @@ def test_gesture_findings_quote_the_papers_table_iv(gesture):
     assert "TSN/DIS-medium beats TSN/DIS-fast" in out and "80.0 vs 60.0 % on unseen people -> **holds**" in out
     assert "iDT+FV+SVM is more accurate than TSN (TSN / DIS-medium) (paper, TSN/TV-L1: 98.3 vs 96.9): here 70.0 vs 80.0" in out
     assert "end-to-end training helps TSN / FlowNetS" in out and "50.0 vs 20.0" in out
+    # an end-to-end row is compared with another network's only when that one has its end-to-end row too
+    out = "\n".join(gesture.findings([row("flownext32", 0.3), row("flownext32-e2e", 0.1), row("midflownext32", 0.2)]))
+    assert "TSN/MidFlowNeXt32 beats TSN/FlowNeXt32 (paper 96.9 vs 92.1): here 20.0 vs 30.0" in out
     out = "\n".join(gesture.findings([row("flownext32", 0.7), row("flownext32-bninception", 0.75)]))
     assert "small vs BN-Inception (the paper's) over the same FlowNeXt32 flow: 70.0 vs 75.0 %" in out
     assert gesture.LABEL["flownext32-bninception"] == "TSN (BN-Inception) / FlowNeXt32"
