@@ -9,7 +9,8 @@ from miburi.errors import MiburiError
 from miburi.flow.classical import create_classical
 from miburi.flow.models import create_model
 from miburi.flow.profile import count_flops
-from miburi.flow.runtime import StreamingFlow, fold_batchnorm, has_fast_bf16, prepare, relative_error
+from miburi.flow.precision import cpu_has_bf16
+from miburi.flow.runtime import StreamingFlow, fold_batchnorm, prepare, relative_error
 
 BF16_REL_ERR = 3e-2  # max |bf16 - fp32| / max |fp32| for these random-weight nets (measured 0.5-2.4%)
 
@@ -59,7 +60,7 @@ def test_bf16_within_stated_error_of_fp32(name):
 
 def test_auto_picks_bf16_only_where_the_cpu_has_it():
     prepared = prepare(create_model("flownets", width=0.25), backend="eager")
-    assert prepared.precision == ("bf16" if has_fast_bf16() else "fp32")
+    assert prepared.precision == ("bf16" if cpu_has_bf16() else "fp32")
 
 
 def test_flownets_flops_at_384x512_are_31_6_gflop():

@@ -12,7 +12,7 @@ import time
 
 import torch
 
-from miburi.flow.runtime import has_fast_bf16
+from miburi.flow.precision import cpu_has_bf16
 
 from .sections import Context, Section
 
@@ -50,7 +50,7 @@ def run(ctx: Context) -> dict:
     sizes = {"fp32": cfg.matmul_n, "bf16": 2 * cfg.matmul_n}  # bf16 runs ~6x faster: a longer kernel
     out: dict = {"threads": threads, "matmul_n": sizes, "repeats": cfg.matmul_repeats}
     # without bf16 units (e.g. AVX2 only) bf16 is emulated: minutes per matmul, and no ceiling to speak of
-    bf16 = has_fast_bf16()
+    bf16 = cpu_has_bf16()
     kinds = [("fp32", torch.float32)] + ([("bf16", torch.bfloat16)] if bf16 else [])
     if not bf16:
         ctx.log("  matmul bf16: skipped (no AMX/AVX512-BF16 on this CPU: bf16 would be emulated)")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from miburi.flow.runtime import cpu_flags, has_fast_bf16
+from miburi.flow.precision import cpu_flags, cpu_has_bf16
 
 
 def cpu_model() -> str:
@@ -45,7 +45,7 @@ def environment() -> dict:
         "cpu": cpu_model(),
         "cores": cores,
         "threads": torch.get_num_threads(),
-        "bf16_native": has_fast_bf16(),
+        "bf16_native": cpu_has_bf16(),
         "isa": sorted(f for f in flags if f in {"avx2", "avx512f", "avx512_bf16", "amx_bf16", "amx_tile", "avx512_vnni"}),
         "torch": torch.__version__,
         "onnxruntime": _version("onnxruntime"),

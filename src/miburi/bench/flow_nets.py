@@ -73,9 +73,10 @@ def _row(ctx: Context, model, name: str, width: float, size, flops: float, ref, 
 
 def run(ctx: Context) -> list[dict]:
     cfg = ctx.config
-    configs = available_configs(_cpu_configs(cfg.configs), ctx.log)
-    if len(configs) < len(available_configs(cfg.configs, lambda _: None)):
-        ctx.log("  bf16 rows timed as fp32: this CPU has no bf16 units (emulated bf16 is ~30x slower, not a deployment)")
+    cpu_configs = _cpu_configs(cfg.configs)
+    if cpu_configs != cfg.configs:
+        ctx.log("  bf16 rows timed as fp32: this CPU has no bf16 units (emulated bf16 is not a deployment)")
+    configs = available_configs(cpu_configs, ctx.log)
     zoo_configs = available_configs(_cpu_configs(cfg.zoo_configs), ctx.log)
     # the zoo first (one config each), then the focus networks, the deployed one last: its
     # compiled graphs stay alive for the profile

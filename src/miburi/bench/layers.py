@@ -17,7 +17,8 @@ import torch.nn as nn
 from torch.profiler import ProfilerActivity, profile, record_function
 
 from miburi.flow.models import create_model
-from miburi.flow.runtime import has_fast_bf16, prepare
+from miburi.flow.precision import cpu_has_bf16
+from miburi.flow.runtime import prepare
 
 from .ceilings import ceiling
 from .inputs import bench_pair
@@ -108,7 +109,7 @@ def run(ctx: Context) -> dict:
     cfg = ctx.config
     name, width = cfg.deployed
     w, h = cfg.profiled_size
-    precision = "bf16" if has_fast_bf16() else "fp32"
+    precision = "bf16" if cpu_has_bf16() else "fp32"
     roof, bw = ceiling(ctx, precision), (ctx.results.get("ceilings") or {}).get("copy_gbps")
     torch.manual_seed(cfg.seed)
     model = create_model(name, width=width).eval()

@@ -13,7 +13,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from miburi.flow.losses import multiscale_loss
 from miburi.flow.models import create_model
-from miburi.flow.runtime import has_fast_bf16
+from miburi.flow.precision import cpu_has_bf16
 
 from .sections import Context, Section
 
@@ -32,7 +32,7 @@ def _step(model, opt, batch, bf16: bool) -> float:
 def run(ctx: Context) -> dict:
     cfg = ctx.config
     (name, width), (w, h), b = cfg.train, cfg.train_size, cfg.train_batch
-    bf16 = has_fast_bf16()
+    bf16 = cpu_has_bf16()
     torch.manual_seed(cfg.seed)
     model = create_model(name, width=width).train().to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)

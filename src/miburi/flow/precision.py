@@ -3,6 +3,9 @@ ask without importing Lightning (10 s on this CPU)."""
 
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import torch
 
 from miburi.errors import MiburiError
@@ -10,17 +13,22 @@ from miburi.errors import MiburiError
 PRECISIONS = ("auto", "bf16", "fp32", "16-mixed")
 
 
-def cpu_has_bf16() -> bool:
-    """AMX or AVX512-BF16: CPU autocast to bf16 then runs ~3x faster than fp32 convolutions."""
+@functools.cache
+def cpu_flags() -> frozenset[str]:
+    """The CPU feature flags of /proc/cpuinfo (empty where there is none)."""
     try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("flags"):
-                    flags = set(line.split(":", 1)[1].split())
-                    return bool(flags & {"amx_bf16", "avx512_bf16"})
+        text = Path("/proc/cpuinfo").read_text()
     except OSError:
-        pass
-    return False
+        return frozenset()
+    for line in text.splitlines():
+        if line.startswith("flags"):
+            return frozenset(line.split(":", 1)[1].split())
+    return frozenset()
+
+
+def cpu_has_bf16() -> bool:
+    """AMX or AVX512-BF16: bf16 runs ~3x faster than fp32 convolutions; elsewhere it is emulated (slower)."""
+    return bool({"amx_bf16", "avx512_bf16"} & cpu_flags())
 
 
 def resolve_precision(name: str, *, accelerator: str) -> str:

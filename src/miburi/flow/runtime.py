@@ -23,7 +23,6 @@ kernel per resolution. The streaming case (one new frame per call) is :class:`St
 from __future__ import annotations
 
 import copy
-import functools
 import os
 import time
 from pathlib import Path
@@ -33,28 +32,11 @@ import torch.nn as nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from miburi.errors import MiburiError
+from miburi.flow.precision import cpu_has_bf16
 
 PRECISIONS = ("auto", "fp32", "bf16")
 BACKENDS = ("auto", "eager", "compile", "onnxruntime")
 _CONVS = (nn.Conv1d, nn.Conv2d, nn.Conv3d, nn.ConvTranspose1d, nn.ConvTranspose2d, nn.ConvTranspose3d)
-
-
-@functools.cache
-def cpu_flags() -> frozenset[str]:
-    """The CPU feature flags of /proc/cpuinfo (empty where there is none)."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return frozenset()
-    for line in text.splitlines():
-        if line.startswith("flags"):
-            return frozenset(line.split(":", 1)[1].split())
-    return frozenset()
-
-
-def has_fast_bf16() -> bool:
-    """bf16 is only worth it where the CPU multiplies it natively; elsewhere it is emulated."""
-    return bool({"amx_bf16", "avx512_bf16"} & cpu_flags())
 
 
 def use_inductor_cache() -> str:
@@ -207,7 +189,7 @@ def _resolve(model: nn.Module, precision: str, backend: str) -> tuple[str, str]:
     if backend == "onnxruntime" and precision == "bf16":
         raise MiburiError("the onnxruntime backend runs fp32 only on CPU; use --precision fp32 or another backend")
     if precision == "auto":
-        precision = "bf16" if has_fast_bf16() and backend != "onnxruntime" else "fp32"
+        precision = "bf16" if cpu_has_bf16() and backend != "onnxruntime" else "fp32"
     if backend == "auto":
         backend = "compile"
     return precision, backend
@@ -232,7 +214,7 @@ def prepare(model: nn.Module, *, precision: str = "auto", backend: str = "auto",
     precision, backend = _resolve(model, precision, backend)
     flow, folded = inference_copy(model, bf16=precision == "bf16", channels_last=backend != "onnxruntime")
     info = {"model": getattr(model, "model_name", type(model).__name__), "width": getattr(model, "width", None),
-            "bn_folded": folded, "threads": torch.get_num_threads(), "bf16_native": has_fast_bf16()}
+            "bn_folded": folded, "threads": torch.get_num_threads(), "bf16_native": cpu_has_bf16()}
     prepared = PreparedFlow(flow, backend=backend, fallback=explicit == "auto", info=info)
     if size is not None:
         h, w = size
