@@ -5,7 +5,7 @@ docs/results.md's gesture section, docs/results_gesture.{md,csv} and docs/img/ge
 Every stage resumes (flow caches skip finished clips, TSN runs continue their checkpoint,
 evaluations are cached), so an interrupted run picks up where it stopped. Rows whose inputs are
 missing (e.g. a flow network not trained yet) are listed as not run, never invented. Usage:
-    nice -n 10 .venv/bin/python bench/results_gesture.py [--rows dis-medium,flownets,...] [--threads 1]
+    nice -n 10 .venv/bin/python bench/results_gesture.py [--rows dis-medium,flownets,...] [--threads 1] [--workers 2]
 """
 
 from __future__ import annotations
@@ -64,19 +64,32 @@ def parse_args(argv=None):
     p.add_argument("--idt-size", default="160x120")
     p.add_argument("--idt-gmm", type=int, default=64)
     p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes side by side: flow extraction in shards, the two evaluations at once "
+                        "(with --threads 1, one per core)")
     p.add_argument("--report-only", action="store_true", help="only rewrite the docs from cached results")
     return p.parse_args(argv)
 
 
 def miburi(*args: str, log: Path) -> None:
-    cmd = [sys.executable, "-m", "miburi", *args]
-    print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
+    miburi_side_by_side([list(args)], log=log)
+
+
+def miburi_side_by_side(commands: list[list[str]], *, log: Path) -> None:
+    """Run `miburi` commands at once (one per core: single-threaded processes side by side scale
+    better on a small CPU than threads in one) and wait for all; any failure is an error."""
     log.parent.mkdir(parents=True, exist_ok=True)
+    procs = []
     with open(log, "a") as fh:
-        proc = subprocess.run(cmd, cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)
-    if proc.returncode:
-        tail = log.read_text().strip().splitlines()[-1:]
-        raise RuntimeError(f"{' '.join(args[:2])} failed ({proc.returncode}): {' '.join(tail)}")
+        for args in commands:
+            cmd = [sys.executable, "-m", "miburi", *args]
+            print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
+            procs.append((args, subprocess.Popen(cmd, cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)))
+        codes = [(args, p.wait()) for args, p in procs]
+    for args, code in codes:
+        if code:
+            tail = log.read_text().strip().splitlines()[-1:]
+            raise RuntimeError(f"{' '.join(args[:2])} failed ({code}): {' '.join(tail)}")
 
 
 def study_weights(net: str, a) -> Path | None:
@@ -131,8 +144,9 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
         return None
     cache, model = runs / "cache" / flow, runs / "tsn" / row
     t0 = time.time()
-    miburi("gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy",
-           "--out", str(cache), "--quiet", log=runs / f"{row}.log")
+    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy", "--out", str(cache), "--quiet"]
+    shards = [[*extract, "--shard", f"{k}/{a.workers}"] for k in range(a.workers)] if a.workers > 1 else [extract]
+    miburi_side_by_side(shards, log=runs / f"{row}.log")
     weights = fa[fa.index("--weights") + 1] if "--weights" in fa else None
     if not (model / "card.json").exists():  # a killed run continues from its checkpoint
         resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
@@ -144,13 +158,16 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
 
 
 def evaluate(model: Path, a, runs: Path, row: str) -> dict:
+    """Both test sets (side by side with --workers 2); each evaluation is cached by its JSON."""
+    sets = {"test": f"miburi:{a.data}:test", "unseen": f"miburi:{a.unseen}:all"}
+    todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", str(runs / "eval" / f"{row}.{name}.json"),
+             "--confusion", str(runs / "eval" / f"{row}.{name}.png"), "--quiet"]
+            for name, spec in sets.items() if not (runs / "eval" / f"{row}.{name}.json").exists()]
+    for k in range(0, len(todo), max(1, a.workers)):
+        miburi_side_by_side(todo[k: k + max(1, a.workers)], log=runs / f"{row}.log")
     out = {}
-    for name, spec in (("test", f"miburi:{a.data}:test"), ("unseen", f"miburi:{a.unseen}:all")):
-        res = runs / "eval" / f"{row}.{name}.json"
-        if not res.exists():
-            miburi("gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", str(res),
-                   "--confusion", str(runs / "eval" / f"{row}.{name}.png"), "--quiet", log=runs / f"{row}.log")
-        r = json.loads(res.read_text())
+    for name in sets:
+        r = json.loads((runs / "eval" / f"{row}.{name}.json").read_text())
         out[name] = {"accuracy": r["accuracy"], "seconds_per_video": r["seconds_per_video"], "videos": r["videos"],
                      "breakdown": r.get("seconds_breakdown")}
     return out
@@ -356,6 +373,8 @@ def save_row(result: dict, a, records: Path) -> None:
 
 def main(argv=None) -> int:
     a = parse_args(argv)
+    if a.workers < 1:
+        raise SystemExit(f"--workers must be >= 1, got {a.workers}")
     if a.threads:  # inherited by every stage's process (torch, OpenCV and OpenMP read it)
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
     runs = REPO / a.runs

@@ -150,7 +150,7 @@ def test_flow_claims_compare_each_pair_at_its_deepest_shared_step(flow):
 
 def test_a_bn_inception_row_trains_the_papers_backbone_on_its_flow_rows_cache(gesture, tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(gesture, "miburi", lambda *args, log: calls.append(args))
+    monkeypatch.setattr(gesture, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
     monkeypatch.setattr(gesture, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
     a = gesture.parse_args(["--flow-runs", str(tmp_path / "gone"), "--bni-epochs", "20"])
     res = gesture.tsn_row("dis-fast-bninception", a, tmp_path)
@@ -160,3 +160,35 @@ def test_a_bn_inception_row_trains_the_papers_backbone_on_its_flow_rows_cache(ge
     assert train[train.index("--backbone") + 1] == "bninception" and train[train.index("--input-size") + 1] == "112"
     assert train[train.index("--out") + 1] == str(tmp_path / "tsn" / "dis-fast-bninception")
     assert res["backbone"] == "bninception" and res["epochs"] == 20
+
+
+def test_workers_shard_the_extraction_and_run_both_evaluations_at_once(gesture, tmp_path, monkeypatch):
+    batches = []
+
+    def run(cmds, log):
+        batches.append(cmds)
+        for c in cmds:
+            if c[1] == "eval":  # what `gesture eval --json` writes
+                Path(c[c.index("--json") + 1]).write_text(json.dumps({"accuracy": 0.5, "seconds_per_video": 1.0, "videos": 3}))
+
+    monkeypatch.setattr(gesture, "miburi_side_by_side", run)
+    (tmp_path / "eval").mkdir()
+    a = gesture.parse_args(["--workers", "2"])
+    res = gesture.tsn_row("tvl1", a, tmp_path)
+    extract, train, evals = batches
+    assert [c[c.index("--shard") + 1] for c in extract] == ["0/2", "1/2"]
+    assert {c[c.index("--out") + 1] for c in extract} == {str(tmp_path / "cache" / "tvl1")}  # one cache
+    assert len(train) == 1 and [c[c.index("--dataset") + 1].split(":")[-1] for c in evals] == ["test", "all"]
+    assert res["unseen"]["accuracy"] == 0.5
+    batches.clear()
+    gesture.evaluate(tmp_path / "tsn" / "tvl1", a, tmp_path, "tvl1")  # cached: nothing reruns
+    assert batches == []
+
+
+def test_side_by_side_commands_all_run_and_a_failure_names_its_command(gesture, tmp_path):
+    ok = ["--version"]
+    gesture.miburi_side_by_side([ok, ok], log=tmp_path / "log")
+    assert (tmp_path / "log").read_text().count("miburi ") == 2  # both ran, both outputs reached the log
+    with pytest.raises(RuntimeError, match="gesture eval failed"):
+        gesture.miburi_side_by_side([ok, ["gesture", "eval", "--dataset", f"folder:{tmp_path / 'none'}"]],
+                                    log=tmp_path / "log")

@@ -160,3 +160,35 @@ def test_cli_extract_flow_pooled(tmp_path, capsys):
     for other in (["--pool", "2"], []):  # resuming with another factor is refused, naming it
         assert main([*base, "--out", str(tmp_path / "pooled"), *other]) == 2
         assert "'pool': 4" in capsys.readouterr().err
+
+
+def test_shards_side_by_side_split_the_work_and_fill_one_cache(tmp_path):
+    """Two `--shard K/2` processes at once into one --out: every clip done exactly once, whole
+    log lines, and the cache then reads as if one process had made it."""
+    import subprocess
+    import sys
+
+    make_videos(tmp_path / "v")
+    write_clip(tmp_path / "v/point/c.mp4", n=4, seed=3)
+    out = tmp_path / "flow"
+    cmd = [sys.executable, "-m", "miburi", "gesture", "extract-flow", "--dataset", f"folder:{tmp_path / 'v'}",
+           "--flow", "farneback", "--size", "64x48", "--format", "npy", "--out", str(out), "--quiet"]
+    procs = [subprocess.Popen([*cmd, "--shard", f"{k}/2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for k in range(2)]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert "extracted 2, already done 0, failed 0 of 2 videos (shard 0/2 of 3)" in outs[0]
+    assert "extracted 1, already done 0, failed 0 of 1 videos (shard 1/2 of 3)" in outs[1]
+    log = [json.loads(line) for line in (out / LOG).read_text().splitlines()]
+    assert sorted(r["clip_id"] for r in log) == ["point/c", "wave/a", "wave/b"]
+    assert read_flow_cache(out, "point/c").shape == (3, 2, 48, 64)
+    assert main([*cmd[3:], "--shard", "1/2"]) == 0  # a rerun of a finished shard skips its clips
+    assert len((out / LOG).read_text().splitlines()) == 3
+
+
+@pytest.mark.parametrize("bad", ["2/2", "1", "a/b", "0/0", "-1/2"])
+def test_bad_shard_is_a_usage_error(tmp_path, capsys, bad):
+    with pytest.raises(SystemExit) as exc:
+        main(["gesture", "extract-flow", "--dataset", f"folder:{tmp_path}", "--flow", "farneback",
+              "--out", str(tmp_path / "f"), f"--shard={bad}"])
+    assert exc.value.code == 2 and "expected K/N" in capsys.readouterr().err

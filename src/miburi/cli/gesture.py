@@ -32,9 +32,26 @@ def register(sub) -> None:
                    help="jpg: TSN's 8-bit images (±20 px); npy: float16 arrays (default jpg)")
     p.add_argument("--batch", type=int, default=8, help="frame pairs per forward pass (default 8)")
     p.add_argument("--limit", type=int, help="only the first N videos")
+    p.add_argument("--shard", type=parse_shard, metavar="K/N",
+                   help="only every N-th video from the K-th (0-based): run N of these side by side, "
+                        "one per core or machine, into the same --out")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_extract_flow)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """'K/N' -> (K, N), as argparse's type so a bad value is a usage error, not a traceback."""
+    import argparse
+
+    k, sep, n = text.partition("/")
+    try:
+        shard = (int(k), int(n))
+    except ValueError:
+        shard = None
+    if not sep or shard is None or shard[1] < 1 or not 0 <= shard[0] < shard[1]:
+        raise argparse.ArgumentTypeError(f"expected K/N with 0 <= K < N (e.g. 0/2), got {text!r}")
+    return shard
 
 
 def cmd_extract_flow(args) -> int:
@@ -55,11 +72,16 @@ def cmd_extract_flow(args) -> int:
     tags["pool"] = args.pool if args.pool > 1 else None  # None = 1, as caches from before --pool read
     t0 = time.perf_counter()
     s = extract_dataset(dataset, method, args.out, method_name=name, size=size, fmt=args.format,
-                        batch=args.batch, device=args.device, tags=tags, progress=not args.quiet)
+                        batch=args.batch, device=args.device, tags=tags, progress=not args.quiet,
+                        shard=args.shard)
     wall = time.perf_counter() - t0
     per = [m["seconds"] for m in s.done]
     mean = f", {sum(per) / len(per):.2f} s/video (decode + flow)" if per else ""
-    print(f"extracted {len(s.done)}, already done {s.skipped}, failed {len(s.failed)} of {len(dataset)} videos "
+    of = f"{len(dataset)} videos"
+    if args.shard is not None:
+        k, n = args.shard
+        of = f"{len(dataset.items[k::n])} videos (shard {k}/{n} of {len(dataset)})"
+    print(f"extracted {len(s.done)}, already done {s.skipped}, failed {len(s.failed)} of {of} "
           f"in {wall:.1f} s{mean}; log: {args.out}/{LOG}")
     for path, reason in s.failed:
         print(f"  failed: {reason}", file=sys.stderr)

@@ -120,16 +120,26 @@ def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, m
 def extract_dataset(dataset: GestureDataset, method: torch.nn.Module, out: str | Path, *, method_name: str,
                     size: Size | None = (340, 256), fmt: str = "jpg", batch: int = 8,
                     device: str | torch.device = "cpu", tags: dict | None = None, progress: bool = True,
-                    warn: Callable[[str], None] | None = None) -> ExtractSummary:
-    """Extract every clip not yet done; a clip done with another method/size/format is an error."""
+                    warn: Callable[[str], None] | None = None, shard: tuple[int, int] | None = None) -> ExtractSummary:
+    """Extract every clip not yet done; a clip done with another method/size/format is an error.
+
+    `shard=(k, n)` takes every n-th clip from the k-th: n processes (or machines sharing the
+    folder) split a slow method's work with no clip done twice; each clip's files and marker are
+    its own, and log lines are single appends, so they can write one cache side by side."""
     if batch < 1:
         raise MiburiError(f"batch must be >= 1, got {batch}")
+    items = dataset.items
+    if shard is not None:
+        k, n = shard
+        if n < 1 or not 0 <= k < n:
+            raise MiburiError(f"shard must be K/N with 0 <= K < N, got {k}/{n}")
+        items = items[k::n]
     warn = warn or (lambda msg: print(f"miburi: warning: {msg}", file=sys.stderr))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     method = method.to(device).eval()
     summary = ExtractSummary()
-    bar = tqdm(dataset.items, unit="video", desc=f"flow {method_name}", disable=not progress, dynamic_ncols=True)
+    bar = tqdm(items, unit="video", desc=f"flow {method_name}", disable=not progress, dynamic_ncols=True)
     pairs, flow_s = 0, 0.0
     for item in bar:
         target = clip_dir(out, item.clip_id)
