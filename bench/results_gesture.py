@@ -144,7 +144,8 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
         return None
     cache, model = runs / "cache" / flow, runs / "tsn" / row
     t0 = time.time()
-    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy", "--out", str(cache), "--quiet"]
+    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy", "--out", str(cache),
+               *(["--threads", str(a.threads)] if a.threads else []), "--quiet"]
     shards = [[*extract, "--shard", f"{k}/{a.workers}"] for k in range(a.workers)] if a.workers > 1 else [extract]
     miburi_side_by_side(shards, log=runs / f"{row}.log")
     weights = fa[fa.index("--weights") + 1] if "--weights" in fa else None

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 
 from miburi.flow.precision import cpu_flags, cpu_has_bf16
+from miburi.utils.cores import usable_cores
 
 
 def cpu_model() -> str:
@@ -39,7 +40,7 @@ def _version(module: str) -> str | None:
 
 def environment() -> dict:
     flags = cpu_flags()
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = usable_cores()
     return {
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "cpu": cpu_model(),

@@ -4,11 +4,11 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 from miburi.cli.args import int_at_least as _int_at_least
 from miburi.cli.args import number_in, size_wh
+from miburi.utils.cores import usable_cores
 
 
 def register(sub) -> None:
@@ -43,7 +43,7 @@ def cmd_gestures(args) -> int:
     from miburi.gesture.synth.dataset import GenOptions, generate
 
     gestures = tuple(g.strip() for g in args.gestures.split(",") if g.strip()) if args.gestures else GESTURES
-    workers = args.workers or max(1, len(os.sched_getaffinity(0)))
+    workers = args.workers or usable_cores()
     opts = GenOptions(out=args.out, users=args.users, reps=args.reps, size=args.size, fps=args.fps,
                       seed=args.seed, negatives=args.negatives, workers=workers, clean=args.clean,
                       gestures=gestures)

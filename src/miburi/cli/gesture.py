@@ -8,7 +8,7 @@ from pathlib import Path
 
 from miburi.cli.flow import parse_size, positive_float
 from miburi.errors import MiburiError
-
+from miburi.utils.cores import usable_cores
 
 # kept here (not imported from gesture.data.spec) so building the parser does not load cv2
 SPEC_HELP = ("miburi:ROOT[:train|test|all], isogd:ROOT:train|valid|test, ucf:ROOT:train|test|LISTFILE, "
@@ -35,6 +35,8 @@ def register(sub) -> None:
     p.add_argument("--shard", type=parse_shard, metavar="K/N",
                    help="only every N-th video from the K-th (0-based): run N of these side by side, "
                         "one per core or machine, into the same --out")
+    p.add_argument("--threads", type=int, metavar="N",
+                   help="torch and OpenCV threads (default: all cores, shared among --shard's N processes)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_extract_flow)
@@ -64,6 +66,15 @@ def cmd_extract_flow(args) -> int:
         raise MiburiError(f"--batch must be >= 1, got {args.batch}")
     if args.limit is not None and args.limit < 1:
         raise MiburiError(f"--limit must be >= 1, got {args.limit}")
+    if args.threads is not None and args.threads < 1:
+        raise MiburiError(f"--threads must be >= 1, got {args.threads}")
+    threads = args.threads or (max(1, usable_cores() // args.shard[1]) if args.shard else None)
+    if threads:  # OpenCV ignores OMP_NUM_THREADS: N shards each on all cores would thrash
+        import cv2
+        import torch
+
+        torch.set_num_threads(threads)
+        cv2.setNumThreads(threads)
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
     method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool)
     name = getattr(method, "model_name", None) or args.flow.lower()

@@ -9,7 +9,6 @@ solver). The fields are bit-identical to the module path; networks take the tens
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import cv2
@@ -17,6 +16,7 @@ import numpy as np
 import torch
 
 from miburi.errors import DataError
+from miburi.utils.cores import usable_cores
 
 from .classical import ClassicalFlow, solve_pair
 from .pooled import pool_flow, unpooled
@@ -30,7 +30,7 @@ def frames_tensor(frames: np.ndarray | torch.Tensor, device: torch.device | str 
 
 def default_workers() -> int:
     """Threads for classical pairs: torch's thread setting, which `--threads` already controls."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cores = usable_cores()
     return max(1, min(torch.get_num_threads(), cores))
 
 

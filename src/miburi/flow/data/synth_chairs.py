@@ -26,6 +26,7 @@ from miburi.errors import MiburiError
 from miburi.flow.data.synth_render import RenderedPair, pair_rng, render_pair
 from miburi.flow.io import FLO_MAGIC, write_flo, write_image
 from miburi.utils.atomic import atomic_write_text
+from miburi.utils.cores import usable_cores
 
 __all__ = ["generate_chairs", "pair_paths", "pair_done", "split_labels", "render_pair",
            "pair_rng", "RenderedPair", "CHAIRS_TEST_FRACTION", "SPLIT_FILE"]
@@ -156,7 +157,7 @@ def generate_chairs(out: str | os.PathLike, *, pairs: int, width: int = 512, hei
     _check_manifest(out, job)
     _clean_stale_temps(out / "data")
     todo = [i for i in range(pairs) if not pair_done(out, i, width=width, height=height)]
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    cores = usable_cores()
     workers = max(1, min(workers or cores, len(todo) or 1))
     start = time.perf_counter()
     bar = partial(tqdm, total=len(todo), unit="pair", disable=not progress or not todo,

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
-
 from miburi.errors import MiburiError
 from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve_precision  # noqa: F401
+from miburi.utils.cores import usable_cores
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
 FIXED_ON_RESUME = ("model", "width", "dataset", "batch", "crop", "lr", "weight_decay", "schedule", "augment", "seed")
@@ -71,5 +69,5 @@ def parse_crop(text: str) -> tuple[int, int]:
 
 def default_workers() -> int:
     """Loader processes: none on a 2-core machine (both cores train), else up to 4."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    cores = usable_cores()
     return 0 if cores <= 2 else min(4, cores // 2)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime as _dt
-import os
 import platform
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from miburi.errors import MiburiError
 from miburi.flow.models import create_model
 from miburi.flow.profile import count_params
 from miburi.flow.weights import save_weights
+from miburi.utils.cores import usable_cores
 
 from .checkpoint import load_checkpoint
 
@@ -31,7 +31,7 @@ def cpu_name() -> str:
 
 def machine_description() -> str:
     """One line naming where numbers came from: CPU/GPU, cores, threads, torch build."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = usable_cores()
     gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
     return f"{cpu_name()} ({cores} cores, {torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
 
