@@ -130,7 +130,7 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
                "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
                "--epochs", str(a.e2e_epochs), "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
     return {"row": row, "model": str(model), "backbone": "small", "epochs": a.e2e_epochs, "build_s": time.time() - t0,
-            **evaluate(model, a, runs, row)}
+            **trained(model), **evaluate(model, a, runs, row)}
 
 
 def tsn_row(row: str, a, runs: Path) -> dict | None:
@@ -155,7 +155,15 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
                *(["--flow-weights", weights] if weights else []), *backbone, "--optimizer", "adam", "--epochs", str(epochs),
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
     return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
-            **evaluate(model, a, runs, row)}
+            **trained(model), **evaluate(model, a, runs, row)}
+
+
+def trained(model: Path) -> dict:
+    """What training cost, from the model card: the backbone comparison weighs accuracy against it."""
+    if not (model / "card.json").exists():
+        return {}
+    card = json.loads((model / "card.json").read_text())
+    return {"train_seconds": card.get("train_seconds"), "steps": card.get("steps")}
 
 
 def evaluate(model: Path, a, runs: Path, row: str) -> dict:
@@ -218,6 +226,7 @@ def findings(rows: list[dict]) -> list[str]:
     """The paper's Table IV findings, each checked against this run (never asserted)."""
     acc = {r["row"]: 100 * r["unseen"]["accuracy"] for r in rows}
     sec = {r["row"]: r["test"]["seconds_per_video"] for r in rows}
+    by_row = {r["row"]: r for r in rows}
     out = []
 
     def pair(text, a, b, paper):
@@ -248,7 +257,8 @@ def findings(rows: list[dict]) -> list[str]:
     for big in [r for r in acc if r.endswith(BNI) and r[: -len(BNI)] in acc]:
         small = big[: -len(BNI)]
         out.append(f"- our CPU backbone choice, small vs BN-Inception (the paper's) over the same {LABEL[small][6:]} flow: "
-                   f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video")
+                   f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video"
+                   f"{backbone_costs(by_row[small], by_row[big])}")
     att = net("attflownext32")[0]
     if att in acc and "tvl1" in acc:
         same = abs(acc[att] - acc["tvl1"]) <= 2.0
@@ -264,6 +274,18 @@ def findings(rows: list[dict]) -> list[str]:
         out.append("- recognition faster than TSN/TV-L1 (paper 11.1 s vs 4.1 s for TSN/AttFlowNeXt32, 27.1 s for iDT): "
                    "not measured yet (TV-L1 row not run)")
     return out
+
+
+def backbone_costs(small: dict, big: dict) -> str:
+    """' (TSN alone 0.15 vs 0.60 s; training 80 epochs 18 min vs 40 epochs 55 min)', from what the records hold."""
+    parts = []
+    tsn = [(r["test"].get("breakdown") or {}).get("tsn") for r in (small, big)]
+    if all(tsn):
+        parts.append(f"TSN alone {tsn[0]:.2f} vs {tsn[1]:.2f} s")
+    if all(r.get("train_seconds") for r in (small, big)):
+        parts.append("training " + " vs ".join(f"{r.get('epochs', '?'):g} epochs {r['train_seconds'] / 60:.0f} min"
+                                               for r in (small, big)))
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def plot(rows: list[dict], path: Path) -> None:

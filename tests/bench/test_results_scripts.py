@@ -77,6 +77,11 @@ def test_gesture_findings_quote_the_papers_table_iv(gesture):
     assert "TSN/MidFlowNeXt32 beats TSN/FlowNeXt32 (paper 96.9 vs 92.1): here 20.0 vs 30.0" in out
     out = "\n".join(gesture.findings([row("flownext32", 0.7), row("flownext32-bninception", 0.75)]))
     assert "small vs BN-Inception (the paper's) over the same FlowNeXt32 flow: 70.0 vs 75.0 %" in out
+    small = {**row("flownext32", 0.7), "epochs": 80, "train_seconds": 1080}
+    big = {**row("flownext32-bninception", 0.75), "epochs": 40, "train_seconds": 3300}
+    small["test"]["breakdown"], big["test"]["breakdown"] = {"tsn": 0.15}, {"tsn": 0.6}
+    out = "\n".join(gesture.findings([small, big]))
+    assert "(TSN alone 0.15 vs 0.60 s; training 80 epochs 18 min vs 40 epochs 55 min)" in out
     assert gesture.LABEL["flownext32-bninception"] == "TSN (BN-Inception) / FlowNeXt32"
 
 
