@@ -169,14 +169,15 @@ def trained(model: Path) -> dict:
 def evaluate(model: Path, a, runs: Path, row: str) -> dict:
     """Both test sets (side by side with --workers 2); each evaluation is cached by its JSON."""
     sets = {"test": f"miburi:{a.data}:test", "unseen": f"miburi:{a.unseen}:all"}
-    todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", str(runs / "eval" / f"{row}.{name}.json"),
-             "--confusion", str(runs / "eval" / f"{row}.{name}.png"), "--quiet"]
-            for name, spec in sets.items() if not (runs / "eval" / f"{row}.{name}.json").exists()]
+    res = {name: runs / "eval" / f"{row}.{name}" for name in sets}
+    todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", f"{res[name]}.json",
+             "--confusion", f"{res[name]}.png", "--quiet"]
+            for name, spec in sets.items() if not Path(f"{res[name]}.json").exists()]
     for k in range(0, len(todo), max(1, a.workers)):
         miburi_side_by_side(todo[k: k + max(1, a.workers)], log=runs / f"{row}.log")
     out = {}
     for name in sets:
-        r = json.loads((runs / "eval" / f"{row}.{name}.json").read_text())
+        r = json.loads(Path(f"{res[name]}.json").read_text())
         out[name] = {"accuracy": r["accuracy"], "seconds_per_video": r["seconds_per_video"], "videos": r["videos"],
                      "breakdown": r.get("seconds_breakdown")}
     return out
