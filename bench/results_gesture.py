@@ -221,18 +221,43 @@ def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
 
 
 FLOW_EPE = {"dis-medium": 2.28, "dis-fast": 3.20, "tvl1": 2.79}  # generated-Chairs test EPE, docs/results.md
+FLOW_EVAL = REPO / "docs" / "records" / "flow" / "eval"  # the flow study's records: Chairs-synth test EPE per method
 
 
-def findings(rows: list[dict]) -> list[str]:
-    """The paper's Table IV findings, each checked against this run (never asserted)."""
+def flow_epe(name: str, records: Path = FLOW_EVAL) -> float | None:
+    f = records / f"{name}.json"
+    return json.loads(f.read_text()).get("Chairs-synth test") if f.exists() else None
+
+
+def predicts_no_motion(records: Path = FLOW_EVAL) -> dict[str, float]:
+    """Networks whose study weights are within 5 % of zero flow's EPE (the flow study's plateau
+    rule): a TSN over them reads almost no motion, so it tests nothing about their architecture."""
+    zero = flow_epe("zero", records)
+    if zero is None:
+        return {}
+    return {n: e for n in NETWORKS if (e := flow_epe(n, records)) is not None and e >= 0.95 * zero}
+
+
+def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list[str]:
+    """The paper's Table IV findings, each checked against this run (never asserted). `stuck`:
+    networks (-> their Chairs EPE) still on the no-motion plateau; a finding on them is not testable."""
     acc = {r["row"]: 100 * r["unseen"]["accuracy"] for r in rows}
     sec = {r["row"]: r["test"]["seconds_per_video"] for r in rows}
     by_row = {r["row"]: r for r in rows}
+    stuck = stuck or {}
+    zero = flow_epe("zero")
     out = []
 
     def pair(text, a, b, paper):
         if a not in acc or b not in acc:
             out.append(f"- {text}: not measured yet ({', '.join(k for k in (a, b) if k not in acc)} not run)")
+            return
+        flat = [n for n in (k.removesuffix(E2E).removesuffix(BNI) for k in (a, b)) if n in stuck]
+        if flat:
+            why = ", ".join(f"{LABEL[k][6:]} {stuck[k]:.2f}" for k in flat)
+            out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> **not testable**: "
+                       f"the flow network predicts almost no motion (Chairs-synth EPE {why}"
+                       f"{f' vs zero flow {zero:.2f}' if zero else ''}: still on the flow study's initial plateau)")
             return
         verdict = "holds" if acc[a] > acc[b] else "does not hold"
         out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> **{verdict}**")
@@ -261,7 +286,10 @@ def findings(rows: list[dict]) -> list[str]:
                    f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video"
                    f"{backbone_costs(by_row[small], by_row[big])}")
     att = net("attflownext32")[0]
-    if att in acc and "tvl1" in acc:
+    if att in acc and "tvl1" in acc and "attflownext32" in stuck:
+        out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc[att]:.1f} vs {acc['tvl1']:.1f} % "
+                   "-> **not testable**: the AttFlowNeXt32 weights predict almost no motion")
+    elif att in acc and "tvl1" in acc:
         same = abs(acc[att] - acc["tvl1"]) <= 2.0
         out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc[att]:.1f} vs "
                    f"{acc['tvl1']:.1f} % -> **{'holds' if same else 'does not hold'}** (within 2 points)")
@@ -362,7 +390,7 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "
         f"iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
         "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
-        md, "", "Paper findings checked at this scale:", "", *findings(rows), "",
+        md, "", "Paper findings checked at this scale:", "", *findings(rows, stuck=predicts_no_motion()), "",
         "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
     (docs / "results_gesture.md").write_text(body + "\n")
     results = docs / "results.md"

@@ -197,3 +197,21 @@ def test_side_by_side_commands_all_run_and_a_failure_names_its_command(gesture, 
     with pytest.raises(RuntimeError, match="gesture eval failed"):
         gesture.miburi_side_by_side([ok, ["gesture", "eval", "--dataset", f"folder:{tmp_path / 'none'}"]],
                                     log=tmp_path / "log")
+
+
+def test_a_network_still_predicting_no_motion_makes_its_findings_not_testable(gesture, tmp_path):
+    for name, epe in (("zero", 6.23), ("flownext32", 5.40), ("attflownext32", 6.25)):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"Chairs-synth test": epe}))
+    stuck = gesture.predicts_no_motion(tmp_path)
+    assert stuck == {"attflownext32": 6.25}  # 5.40 is > 5 % better than zero flow: it learnt motion
+
+    def row(name, acc):
+        return {"row": name, "test": {"accuracy": acc, "seconds_per_video": 1.0}, "unseen": {"accuracy": acc}}
+
+    rows = [row("flownets", 0.2), row("flownext32", 0.3), row("attflownext32", 0.1), row("midflownext32", 0.4)]
+    out = "\n".join(gesture.findings(rows, stuck=stuck))
+    assert "attention helps: TSN/AttFlowNeXt32 beats TSN/FlowNeXt32 (paper 96.9 vs 92.1): here 10.0 vs 30.0 % " \
+           "on unseen people -> **not testable**: the flow network predicts almost no motion (Chairs-synth EPE " \
+           "AttFlowNeXt32 6.25" in out
+    assert "midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32 (paper 96.9 vs 92.1): here 40.0 vs 30.0 % on unseen " \
+           "people -> **holds**" in out
