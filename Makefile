@@ -46,5 +46,8 @@ bench-quick: $(STAMP)
 results-flow: $(STAMP)
 	nice -n 10 $(BIN)/python bench/results_flow.py --threads 1
 
+# Table IV at CPU scale (resumable; rows are kept in docs/records/gesture). One thread per process
+# and two processes side by side (extraction shards, both evaluations): the conditions the
+# recorded rows were timed under, and twice the throughput of one process on two cores here.
 results-gesture: $(STAMP)
-	nice -n 10 $(BIN)/python bench/results_gesture.py
+	nice -n 10 $(BIN)/python bench/results_gesture.py --threads 1 --workers 2
