@@ -48,6 +48,6 @@ results-flow: $(STAMP)
 
 # Table IV at CPU scale (resumable; rows are kept in docs/records/gesture). One thread per process
 # and two processes side by side (extraction shards, both evaluations): the conditions the
-# recorded rows were timed under, and twice the throughput of one process on two cores here.
+# recorded rows were timed under (one thread, the other core busy).
 results-gesture: $(STAMP)
 	nice -n 10 $(BIN)/python bench/results_gesture.py --threads 1 --workers 2
