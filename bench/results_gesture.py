@@ -76,8 +76,8 @@ def miburi(*args: str, log: Path) -> None:
 
 
 def miburi_side_by_side(commands: list[list[str]], *, log: Path) -> None:
-    """Run `miburi` commands at once (one per core: single-threaded processes side by side scale
-    better on a small CPU than threads in one) and wait for all; any failure is an error."""
+    """Run `miburi` commands at once (one per core, with --threads 1) and wait for all; any
+    failure is an error. Each command is a whole stage of its own, so they share nothing but the log."""
     log.parent.mkdir(parents=True, exist_ok=True)
     procs = []
     with open(log, "a") as fh:
