@@ -129,8 +129,9 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
                "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
                "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
                "--epochs", str(a.e2e_epochs), "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
     return {"row": row, "model": str(model), "backbone": "small", "epochs": a.e2e_epochs, "build_s": time.time() - t0,
-            **trained(model), **evaluate(model, a, runs, row)}
+            **trained(model), **scores}
 
 
 def tsn_row(row: str, a, runs: Path) -> dict | None:
@@ -154,8 +155,9 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
         miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", f"cache:{cache}",
                *(["--flow-weights", weights] if weights else []), *backbone, "--optimizer", "adam", "--epochs", str(epochs),
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
     return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
-            **trained(model), **evaluate(model, a, runs, row)}
+            **trained(model), **scores}
 
 
 def trained(model: Path) -> dict:
@@ -312,8 +314,8 @@ def backbone_costs(small: dict, big: dict) -> str:
     if all(tsn):
         parts.append(f"TSN alone {tsn[0]:.2f} vs {tsn[1]:.2f} s")
     if all(r.get("train_seconds") for r in (small, big)):
-        parts.append("training " + " vs ".join(f"{r.get('epochs', '?'):g} epochs {r['train_seconds'] / 60:.0f} min"
-                                               for r in (small, big)))
+        epochs = [f"{e:g} epochs " if isinstance(e := r.get("epochs"), (int, float)) else "" for r in (small, big)]
+        parts.append("training " + " vs ".join(f"{e}{r['train_seconds'] / 60:.0f} min" for e, r in zip(epochs, (small, big))))
     return f" ({'; '.join(parts)})" if parts else ""
 
 
@@ -324,14 +326,13 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for r in rows:
-        sec = r["test"]["seconds_per_video"]
-        if sec is None:
-            continue
-        ax.scatter(sec, 100 * r["unseen"]["accuracy"], s=40)
-        below = r["row"].endswith(E2E)  # beside its fixed-flow row: label under the point
-        ax.annotate(LABEL[r["row"]], (sec, 100 * r["unseen"]["accuracy"]), fontsize=8, xytext=(4, -10 if below else 3),
-                    textcoords="offset points")
+    pts = [(r["row"], r["test"]["seconds_per_video"], 100 * r["unseen"]["accuracy"]) for r in rows
+           if r["test"]["seconds_per_video"] is not None]
+    for row, sec, acc in pts:
+        ax.scatter(sec, acc, s=40)
+        # a slightly higher point close by keeps the label above it; this one goes under its point
+        below = any(abs(math.log10(s2 / sec)) < 0.2 and 0 <= a2 - acc < 8 and r2 != row for r2, s2, a2 in pts)
+        ax.annotate(LABEL[row], (sec, acc), fontsize=8, xytext=(4, -10 if below else 3), textcoords="offset points")
     ax.set_xscale("log")
     from matplotlib.ticker import FormatStrFormatter, FuncFormatter
 
