@@ -175,8 +175,8 @@ def evaluate(model: Path, a, runs: Path, row: str) -> dict:
     todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", f"{res[name]}.json",
              "--confusion", f"{res[name]}.png", "--quiet"]
             for name, spec in sets.items() if not Path(f"{res[name]}.json").exists()]
-    for k in range(0, len(todo), max(1, a.workers)):
-        miburi_side_by_side(todo[k: k + max(1, a.workers)], log=runs / f"{row}.log")
+    for k in range(0, len(todo), a.workers):
+        miburi_side_by_side(todo[k: k + a.workers], log=runs / f"{row}.log")
     out = {}
     for name in sets:
         r = json.loads(Path(f"{res[name]}.json").read_text())

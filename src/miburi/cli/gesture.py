@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+from miburi.cli.args import int_at_least
 from miburi.cli.flow import parse_size, positive_float
 from miburi.errors import MiburiError
 from miburi.utils.cores import usable_cores
@@ -35,7 +36,7 @@ def register(sub) -> None:
     p.add_argument("--shard", type=parse_shard, metavar="K/N",
                    help="only every N-th video from the K-th (0-based): run N of these side by side, "
                         "one per core or machine, into the same --out")
-    p.add_argument("--threads", type=int, metavar="N",
+    p.add_argument("--threads", type=int_at_least(1), metavar="N",
                    help="torch and OpenCV threads (default: all cores, shared among --shard's N processes)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -66,8 +67,6 @@ def cmd_extract_flow(args) -> int:
         raise MiburiError(f"--batch must be >= 1, got {args.batch}")
     if args.limit is not None and args.limit < 1:
         raise MiburiError(f"--limit must be >= 1, got {args.limit}")
-    if args.threads is not None and args.threads < 1:
-        raise MiburiError(f"--threads must be >= 1, got {args.threads}")
     threads = args.threads or (max(1, usable_cores() // args.shard[1]) if args.shard else None)
     if threads:  # OpenCV ignores OMP_NUM_THREADS: N shards each on all cores would thrash
         import cv2
@@ -89,9 +88,8 @@ def cmd_extract_flow(args) -> int:
     per = [m["seconds"] for m in s.done]
     mean = f", {sum(per) / len(per):.2f} s/video (decode + flow)" if per else ""
     of = f"{len(dataset)} videos"
-    if args.shard is not None:
-        k, n = args.shard
-        of = f"{len(dataset.items[k::n])} videos (shard {k}/{n} of {len(dataset)})"
+    if args.shard is not None:  # the shard's videos are those the summary counted
+        of = f"{len(s.done) + s.skipped + len(s.failed)} videos (shard {args.shard[0]}/{args.shard[1]} of {len(dataset)})"
     print(f"extracted {len(s.done)}, already done {s.skipped}, failed {len(s.failed)} of {of} "
           f"in {wall:.1f} s{mean}; log: {args.out}/{LOG}")
     for path, reason in s.failed:
