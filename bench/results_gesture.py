@@ -59,8 +59,10 @@ def parse_args(argv=None):
     p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
     p.add_argument("--epochs", type=float, default=80)
-    p.add_argument("--e2e-epochs", type=float, default=10, help="end-to-end fine-tuning of a fixed-flow row's model")
-    p.add_argument("--bni-epochs", type=float, help="epochs of a BN-Inception row (default: --epochs, the small rows' budget)")
+    p.add_argument("--e2e-epochs", type=float, default=5,
+                   help="end-to-end fine-tuning of a fixed-flow row's model (5: what the table's rows ran, ~1 h each here)")
+    p.add_argument("--bni-epochs", type=float, default=40,
+                   help="epochs of a BN-Inception row (40: what the table's row ran, ~1 h here; --epochs' 80 is ~2 h)")
     p.add_argument("--idt-size", default="160x120")
     p.add_argument("--idt-gmm", type=int, default=64)
     p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
@@ -139,7 +141,7 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
         return e2e_row(row, a, runs)
     flow, backbone, epochs = row, ["--backbone", "small"], a.epochs
     if row.endswith(BNI):  # same flow cache and recipe, the paper's backbone at the small one's 112 px crops
-        flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs or a.epochs
+        flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs
     fa = flow_args(flow, a)
     if fa is None:
         return None
@@ -383,7 +385,7 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "so a full run's time is the sum over sessions, and finished rows are kept in git so a later session adds rows "
         "rather than starting over. Data: `" + a.data + "` (reps 1-3 train, rep 4 tests) and `"
         + a.unseen + "` (other people, another generator seed). TSN: small backbone (BN-Inception in its own rows, at "
-        f"{epochs_of(rows, BNI, a.bni_epochs or a.epochs)} epochs), K=3, 112 px, "
+        f"{epochs_of(rows, BNI, a.bni_epochs)} epochs), K=3, 112 px, "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; end-to-end rows: "
         f"{epochs_of(rows, E2E, a.e2e_epochs)} epochs from the fixed-flow row's TSN (Adam 1e-4, flow network 1e-5, + 0.1 x EPE to the exact flow); flow computed at {a.size} and pooled by "
         f"{a.pool} (TV-L1 at {a.tvl1_size}: OpenCV's default solver, as TSN's extraction, costs ~0.37 s per pair "
