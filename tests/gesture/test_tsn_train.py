@@ -17,10 +17,10 @@ import torch
 
 from miburi.cli.main import main
 from miburi.errors import MiburiError
+from miburi.gesture.data.base import GestureDataset
 from miburi.gesture.flowcache import ClipWriter
 from miburi.gesture.train import TSNTrainConfig, train
 from miburi.gesture.train.data import check_labels
-from miburi.gesture.data.base import GestureDataset
 from miburi.gesture.tsn.modeldir import load_tsn, read_card
 from miburi.gesture.tsn.transforms import center_crop
 
@@ -204,6 +204,62 @@ def test_recognizer_predicts_from_frames(videos, tmp_path):
     probs, seconds = rec.predict(read_video(videos / "train" / "up" / "v0.mp4", size=(2 * W, 2 * H)))
     assert probs.shape == (2,) and abs(float(probs.sum()) - 1) < 1e-4 and seconds > 0
     assert rec.label(probs) in ("down", "up") and rec.last_timing["flow"] > 0
+
+
+class _Killed(Exception):
+    pass
+
+
+class _DiesAfter:
+    """The real recognizer, killed after `n` videos: a session ending in the middle of an evaluation."""
+
+    def __init__(self, rec, n: int) -> None:
+        self.rec, self.n, self.calls = rec, n, 0
+
+    def __getattr__(self, name):
+        return getattr(self.rec, name)
+
+    def predict(self, frames):
+        if self.calls == self.n:
+            raise _Killed
+        self.calls += 1
+        return self.rec.predict(frames)
+
+
+def test_a_killed_evaluation_resumes_from_its_journal(videos, tmp_path, capsys):
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.train.evaluate import evaluate, open_journal
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    out = tmp_path / "model"
+    train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
+                         backbone="small", input_size=32, batch=2, steps=1, progress=False))
+    spec = f"folder:{videos / 'train'}"
+    data, rec = parse_gesture_spec(spec), Recognizer.from_dir(out, snippets=3)
+    whole = evaluate(rec, data, progress=False)
+
+    report = tmp_path / "eval.json"
+    dying = _DiesAfter(rec, 2)
+    with pytest.raises(_Killed):
+        evaluate(dying, data, progress=False, journal=open_journal(report, rec, data, out))
+    journal = report.parent / "eval.json.partial.jsonl"
+    assert len(journal.read_text().splitlines()) == 1 + 2  # header + the two finished videos
+    with open(journal, "a") as fh:
+        fh.write('{"clip_id": "up/v1", "lab')  # killed mid-write: a torn last line
+
+    again = _DiesAfter(rec, 99)
+    res = evaluate(again, data, progress=False, journal=open_journal(report, rec, data, out))
+    assert again.calls == len(data.items) - 2 and res["resumed_videos"] == 2
+    assert res["confusion"] == whole["confusion"] and res["accuracy"] == whole["accuracy"]
+    assert [v["clip_id"] for v in res["per_video"]] == [it.clip_id for it in data.items]
+
+    with pytest.raises(MiburiError, match="journal of another evaluation.*snippets"):  # never mixes settings
+        open_journal(report, Recognizer.from_dir(out, snippets=5), data, out)
+
+    rc = main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(out), "--json", str(report),
+               "--snippets", "3", "--quiet"])
+    assert rc == 0 and "resuming, 4 of 4 videos done" in capsys.readouterr().err
+    assert json.loads(report.read_text())["confusion"] == whole["confusion"] and not journal.exists()
 
 
 def test_unusable_splits_are_clear_errors(tmp_path):

@@ -81,7 +81,7 @@ def register(sub) -> None:
     p = sub.add_parser("eval", help="accuracy, confusion and recognition runtime of a model folder")
     p.add_argument("--dataset", required=True, help=f"test split: {SPEC_HELP}")
     p.add_argument("--checkpoint", metavar="DIR", help="model folder from `miburi gesture train` (default: the shipped one)")
-    p.add_argument("--json", metavar="F", help="write the metrics here")
+    p.add_argument("--json", metavar="F", help="write the metrics here (a killed run resumes from F.partial.jsonl)")
     p.add_argument("--confusion", metavar="F.png", help="write the confusion matrix image here")
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
     p.add_argument("--snippets", type=_positive_int, default=25, help="snippets per video (default 25, TSN's)")
@@ -121,7 +121,7 @@ def cmd_train(args) -> int:
 
 def cmd_eval(args) -> int:
     from miburi.gesture.data.spec import parse_gesture_spec
-    from miburi.gesture.train.evaluate import evaluate, save_confusion_png
+    from miburi.gesture.train.evaluate import evaluate, open_journal, save_confusion_png
     from miburi.gesture.tsn.recognizer import Recognizer
     from miburi.utils.atomic import atomic_write_text
 
@@ -134,10 +134,14 @@ def cmd_eval(args) -> int:
     rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
                               precision=args.precision)
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
-    result = evaluate(rec, dataset, where=args.checkpoint, progress=not args.quiet)
+    journal = open_journal(args.json, rec, dataset, args.checkpoint) if args.json else None
+    if journal is not None and journal.done:
+        print(f"{journal.path}: resuming, {len(journal.done)} of {len(dataset.items)} videos done", file=sys.stderr)
+    result = evaluate(rec, dataset, where=args.checkpoint, progress=not args.quiet, journal=journal)
     result["checkpoint"] = str(args.checkpoint)
     if args.json:
         atomic_write_text(args.json, json.dumps(result, indent=1) + "\n")
+        journal.close()
     if args.confusion:
         save_confusion_png(args.confusion, result)
     worst = sorted(((v, c) for c, v in result["per_class"].items() if v is not None))[:3]

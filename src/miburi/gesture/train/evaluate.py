@@ -19,6 +19,7 @@ from miburi.gesture.data.video import TruncatedVideo, read_video
 from miburi.gesture.tsn.recognizer import Recognizer
 
 from .data import check_labels
+from .journal import EvalJournal, fingerprint, journal_for
 
 
 def check_classes(recognizer: Recognizer, dataset: GestureDataset, where: str) -> None:
@@ -28,36 +29,65 @@ def check_classes(recognizer: Recognizer, dataset: GestureDataset, where: str) -
 
 
 def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "model",
-             progress: bool = True, warn=None) -> dict:
-    """The metrics dict (`accuracy` in [0,1], `per_class`, `confusion`, `seconds_per_video`, ...)."""
+             progress: bool = True, warn=None, journal: EvalJournal | None = None) -> dict:
+    """The metrics dict (`accuracy` in [0,1], `per_class`, `confusion`, `seconds_per_video`, ...).
+
+    With a journal, videos it holds are not evaluated again and each new one is added as it ends.
+    """
     warn = warn or (lambda m: print(f"miburi: warning: {m}", file=sys.stderr))
     check_labels(dataset)
     check_classes(recognizer, dataset, where)
+    by_id = dict(journal.done) if journal is not None else {}
+    todo = [it for it in dataset.items if it.clip_id not in by_id]
+    resumed = len(dataset.items) - len(todo)
+    for it in tqdm(todo, unit="video", desc="eval", disable=not progress, dynamic_ncols=True,
+                   initial=resumed, total=len(dataset.items)):
+        by_id[it.clip_id] = rec = _one_video(recognizer, it, warn)
+        if journal is not None:
+            journal.add(rec)
+    result = _metrics(recognizer, dataset, [by_id[it.clip_id] for it in dataset.items])
+    result["resumed_videos"] = resumed
+    return result
+
+
+def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDataset, model_dir: str | Path) -> EvalJournal:
+    """The journal of the evaluation that writes `report`, resumed where one exists."""
+    header = {"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
+              "classes": list(dataset.classes), "snippets": recognizer.snippets, "crops": recognizer.crops,
+              "bf16": recognizer.bf16, "device": str(recognizer.device)}
+    return EvalJournal(journal_for(report), header)
+
+
+def _one_video(recognizer: Recognizer, it, warn) -> dict:
+    """One video from its file to its class: a JSON-able record (a journal line)."""
+    t0 = time.perf_counter()
+    try:
+        frames = read_video(it.path)
+    except TruncatedVideo as exc:
+        if exc.partial is None or len(exc.partial) < 2:
+            warn(str(exc))
+            return {"clip_id": it.clip_id, "path": str(it.path), "failed": str(exc)}
+        frames = exc.partial
+    except DataError as exc:
+        warn(str(exc))
+        return {"clip_id": it.clip_id, "path": str(it.path), "failed": str(exc)}
+    decode = time.perf_counter() - t0
+    probs, sec = recognizer.predict(frames)
+    pred = int(np.argmax(probs))
+    return {"clip_id": it.clip_id, "label": int(it.label), "pred": pred, "confidence": float(probs[pred]),
+            "seconds": sec, "decode": decode, "parts": dict(recognizer.last_timing)}
+
+
+def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict]) -> dict:
     n = len(dataset.classes)
     confusion = np.zeros((n, n), np.int64)
-    seconds, parts, decode, failed, videos = [], [], [], [], []
-    for it in tqdm(dataset.items, unit="video", desc="eval", disable=not progress, dynamic_ncols=True):
-        t0 = time.perf_counter()
-        try:
-            frames = read_video(it.path)
-        except TruncatedVideo as exc:
-            if exc.partial is None or len(exc.partial) < 2:
-                failed.append((str(it.path), str(exc)))
-                warn(str(exc))
-                continue
-            frames = exc.partial
-        except DataError as exc:
-            failed.append((str(it.path), str(exc)))
-            warn(str(exc))
-            continue
-        decode.append(time.perf_counter() - t0)
-        probs, sec = recognizer.predict(frames)
-        pred = int(np.argmax(probs))
-        confusion[it.label, pred] += 1
-        seconds.append(sec)
-        parts.append(recognizer.last_timing)
-        videos.append({"clip_id": it.clip_id, "label": dataset.classes[it.label],
-                       "predicted": dataset.classes[pred], "confidence": float(probs[pred]), "seconds": sec})
+    failed = [r for r in records if "failed" in r]
+    ok = [r for r in records if "failed" not in r]
+    for r in ok:
+        confusion[r["label"], r["pred"]] += 1
+    seconds, parts, decode = [r["seconds"] for r in ok], [r["parts"] for r in ok], [r["decode"] for r in ok]
+    videos = [{"clip_id": r["clip_id"], "label": dataset.classes[r["label"]], "predicted": dataset.classes[r["pred"]],
+               "confidence": r["confidence"], "seconds": r["seconds"]} for r in ok]
     done = int(confusion.sum())
     if not done:
         raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
@@ -66,7 +96,7 @@ def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "m
     mean = lambda key: float(np.mean([p[key] for p in parts]))  # noqa: E731
     card = recognizer.card
     return {
-        "accuracy": float(np.trace(confusion) / done), "videos": done, "failed": [f for f, _ in failed],
+        "accuracy": float(np.trace(confusion) / done), "videos": done, "failed": [r["path"] for r in failed],
         "per_class": per_class, "support": {c: int(s) for c, s in zip(dataset.classes, support)},
         "classes": list(dataset.classes), "confusion": confusion.tolist(),
         "seconds_per_video": float(np.mean(seconds)), "median_seconds_per_video": float(np.median(seconds)),

@@ -92,8 +92,8 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
 
 def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | None = None) -> dict:
     """Train (or continue) a run in DIR/train/ and export DIR; returns the model card."""
-    from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.flow.weights import load_state
+    from miburi.gesture.data.spec import parse_gesture_spec
 
     out = Path(cfg.out)
     run_dir = out / RUN_DIR
