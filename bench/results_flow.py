@@ -422,7 +422,7 @@ def main(argv=None) -> int:
     rows = {}
     t = time.time()
     sync_records(runs, records, models)
-    for f in keep_weights(runs, Path(a.keep), [m for m in models if m != "flownets"]):  # FlowNetS: models/flow
+    for f in keep_weights(runs, Path(a.keep), models):  # FlowNetS too: Table IV compares like-trained networks
         print(f"kept {f} ({f.stat().st_size / 1e6:.1f} MB)", flush=True)
     for m in models:
         row = evaluate_cached(f"{m}@{runs / m / 'model.safetensors'}", a, records, (h, w))
