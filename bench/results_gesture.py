@@ -183,8 +183,13 @@ def evaluate(model: Path, a, runs: Path, row: str) -> dict:
     for name in sets:
         r = json.loads(Path(f"{res[name]}.json").read_text())
         out[name] = {"accuracy": r["accuracy"], "seconds_per_video": r["seconds_per_video"], "videos": r["videos"],
-                     "breakdown": r.get("seconds_breakdown")}
+                     "breakdown": r.get("seconds_breakdown"), "correct": per_clip(r)}
     return out
+
+
+def per_clip(result: dict) -> dict[str, int]:
+    """clip id -> 1 if classified right: two rows are then compared clip by clip (McNemar)."""
+    return {v["clip_id"]: int(v["label"] == v["predicted"]) for v in result.get("per_video", [])}
 
 
 def idt_row(a, runs: Path) -> dict:
@@ -242,6 +247,49 @@ def predicts_no_motion(records: Path = FLOW_EVAL) -> dict[str, float]:
     return {n: e for n in NETWORKS if (e := flow_epe(n, records)) is not None and e >= 0.95 * zero}
 
 
+ALPHA = 0.05  # a finding holds (or is reversed) only beyond what chance would give this often
+
+
+def p_value(a: dict, b: dict) -> tuple[float, str] | None:
+    """Two-sided p that rows a and b are equally accurate on unseen people, and the test used: exact
+    McNemar over the clips both classified, else (records from before per-clip results were kept) a
+    two-proportion z-test; None without clip counts. 132 clips: one clip is 0.8 points."""
+    ua, ub = a["unseen"], b["unseen"]
+    ca, cb = ua.get("correct"), ub.get("correct")
+    if ca and cb:
+        common = ca.keys() & cb.keys()
+        wins = sum(1 for k in common if ca[k] and not cb[k])
+        losses = sum(1 for k in common if cb[k] and not ca[k])
+        n = wins + losses
+        p = min(1.0, 2 * sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2 ** n) if n else 1.0
+        return p, f"McNemar over {len(common)} clips"
+    na, nb = ua.get("videos"), ub.get("videos")
+    if not na or not nb:
+        return None
+    pa, pb = ua["accuracy"], ub["accuracy"]
+    pool = (pa * na + pb * nb) / (na + nb)
+    se = math.sqrt(pool * (1 - pool) * (1 / na + 1 / nb))
+    p = math.erfc(abs(pa - pb) / se / math.sqrt(2)) if se else 1.0
+    return p, f"two-proportion z over {na} + {nb} clips"
+
+
+def significance(a: dict, b: dict) -> str:
+    test = p_value(a, b)
+    return "" if test is None else f"; {test[1]}, p = {test[0]:.3f}"
+
+
+def verdict(a: dict, b: dict) -> str:
+    """Whether row a beats row b on unseen people beyond noise."""
+    better = a["unseen"]["accuracy"] > b["unseen"]["accuracy"]
+    test = p_value(a, b)
+    if test is None:
+        return f"**{'holds' if better else 'does not hold'}**"
+    p, how = test
+    if p >= ALPHA:
+        return f"**not shown**: the difference is within noise ({how}, p = {p:.2f})"
+    return f"**holds** ({how}, p = {p:.3f})" if better else f"**does not hold**: the reverse is significant ({how}, p = {p:.3f})"
+
+
 def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list[str]:
     """The paper's Table IV findings, each checked against this run (never asserted). `stuck`:
     networks (-> their Chairs EPE) still on the no-motion plateau; a finding on them is not testable."""
@@ -263,8 +311,8 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
                        f"the flow network predicts almost no motion (Chairs-synth EPE {why}"
                        f"{f' vs zero flow {zero:.2f}' if zero else ''}: still on the flow study's initial plateau)")
             return
-        verdict = "holds" if acc[a] > acc[b] else "does not hold"
-        out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> **{verdict}**")
+        out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> "
+                   f"{verdict(by_row[a], by_row[b])}")
 
     pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
          "dis-medium", "dis-fast", "the paper's thesis")
@@ -288,7 +336,7 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
         small = big[: -len(BNI)]
         out.append(f"- our CPU backbone choice, small vs BN-Inception (the paper's) over the same {LABEL[small][6:]} flow: "
                    f"{acc[small]:.1f} vs {acc[big]:.1f} % on unseen people at {sec[small]:.2f} vs {sec[big]:.2f} s per video"
-                   f"{backbone_costs(by_row[small], by_row[big])}")
+                   f"{backbone_costs(by_row[small], by_row[big])}{significance(by_row[small], by_row[big])}")
     att = net("attflownext32")[0]
     if att in acc and "tvl1" in acc and "attflownext32" in stuck:
         out.append(f"- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): here {acc[att]:.1f} vs {acc['tvl1']:.1f} % "

@@ -85,6 +85,30 @@ def test_gesture_findings_quote_the_papers_table_iv(gesture):
     assert gesture.LABEL["flownext32-bninception"] == "TSN (BN-Inception) / FlowNeXt32"
 
 
+def test_gesture_findings_need_a_difference_beyond_noise(gesture):
+    def row(name, right: list[int]):
+        correct = {f"c{i}": r for i, r in enumerate(right)}
+        return {"row": name, "test": {"accuracy": 0.5, "seconds_per_video": 1.0},
+                "unseen": {"accuracy": sum(right) / len(right), "videos": len(right), "correct": correct}}
+
+    # McNemar counts only the clips the two rows disagree on: 1 win and 0 losses is p = 1
+    a, b = row("dis-medium", [1] * 50 + [0] * 50), row("dis-fast", [1] * 49 + [0] * 51)
+    p, how = gesture.p_value(a, b)
+    assert p == 1.0 and how == "McNemar over 100 clips"
+    out = "\n".join(gesture.findings([a, b]))
+    assert "50.0 vs 49.0 % on unseen people -> **not shown**: the difference is within noise" in out
+    # 12 wins, 0 losses: p = 2 / 2**12
+    b = row("dis-fast", [1] * 38 + [0] * 62)
+    assert abs(gesture.p_value(a, b)[0] - 2 / 2 ** 12) < 1e-12
+    assert "-> **holds** (McNemar over 100 clips, p = 0.000)" in "\n".join(gesture.findings([a, b]))
+    assert "**does not hold**: the reverse is significant" in "\n".join(gesture.findings([row("dis-medium", [1] * 38 + [0] * 62),
+                                                                                            row("dis-fast", [1] * 50 + [0] * 50)]))
+    # records without per-clip results: an unpaired two-proportion test on the counts
+    a["unseen"].pop("correct"), b["unseen"].pop("correct")
+    p, how = gesture.p_value(a, b)
+    assert how == "two-proportion z over 100 + 100 clips" and 0.05 < p < 0.15  # 50 vs 38 of 100: z = 1.70
+
+
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
     runs, records = tmp_path / "runs", tmp_path / "records"
     (runs / "flownets").mkdir(parents=True)
