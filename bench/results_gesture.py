@@ -189,6 +189,8 @@ def evaluate(model: Path, a, runs: Path, row: str) -> dict:
 
 def per_clip(result: dict) -> dict[str, int]:
     """clip id -> 1 if classified right: two rows are then compared clip by clip (McNemar)."""
+    if "predictions" in result:  # `gesture idt`'s form
+        return {v["clip"]: int(v["label"] == v["pred"]) for v in result["predictions"] if v["label"] is not None}
     return {v["clip_id"]: int(v["label"] == v["predicted"]) for v in result.get("per_video", [])}
 
 
@@ -205,7 +207,7 @@ def idt_row(a, runs: Path) -> dict:
                "--quiet", log=runs / "idt.log")
     u = json.loads(unseen.read_text())
     pick = lambda d: {"accuracy": d["accuracy"], "seconds_per_video": d.get("seconds_per_video"),  # noqa: E731
-                      "videos": d.get("videos")}
+                      "videos": d.get("videos"), "correct": per_clip(d)}
     metrics = lambda d: d["test"] if isinstance(d.get("test"), dict) else d  # noqa: E731 - "test" may name the split
     return {"row": "idt", "model": str(out), "test": pick(metrics(r)), "unseen": pick(metrics(u))}
 

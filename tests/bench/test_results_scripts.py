@@ -109,6 +109,12 @@ def test_gesture_findings_need_a_difference_beyond_noise(gesture):
     assert how == "two-proportion z over 100 + 100 clips" and 0.05 < p < 0.15  # 50 vs 38 of 100: z = 1.70
 
 
+def test_per_clip_results_from_either_evaluation(gesture):
+    tsn = {"per_video": [{"clip_id": "a/u1", "label": "a", "predicted": "a"}, {"clip_id": "b/u1", "label": "b", "predicted": "a"}]}
+    idt = {"predictions": [{"clip": "a/u1", "label": "a", "pred": "b"}, {"clip": "none/u1", "label": None, "pred": "a"}]}
+    assert gesture.per_clip(tsn) == {"a/u1": 1, "b/u1": 0} and gesture.per_clip(idt) == {"a/u1": 0}
+
+
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
     runs, records = tmp_path / "runs", tmp_path / "records"
     (runs / "flownets").mkdir(parents=True)
