@@ -431,7 +431,6 @@ def main(argv=None) -> int:
     for c in [c for c in a.classical.split(",") if c]:
         rows[c] = evaluate_cached(c, a, records, (h, w))
     times = add_time(runs, "evaluation", time.time() - t)
-    total = sum(times.values())
 
     # 5. docs
 
