@@ -347,10 +347,12 @@ def plot_curves(curve: dict[str, dict[int, float]], refs: dict[str, float], path
 
 def add_time(runs: Path, stage: str, seconds: float) -> dict:
     """Wall seconds per stage summed over every invocation (reruns skip finished work)."""
+    from miburi.utils.atomic import atomic_write_text
+
     path = runs / "study_times.json"
     times = json.loads(path.read_text()) if path.exists() else {}
     times[stage] = times.get(stage, 0.0) + seconds
-    path.write_text(json.dumps(times, indent=1))
+    atomic_write_text(path, json.dumps(times, indent=1))
     return times
 
 
