@@ -9,8 +9,7 @@ from pathlib import Path
 
 from miburi.cli.args import positive_float  # noqa: F401  (re-exported for other commands)
 from miburi.errors import MiburiError
-
-
+from miburi.utils.sizes import parse_size  # noqa: F401  (re-exported for other commands)
 
 
 def register(sub) -> None:
@@ -34,23 +33,13 @@ def register(sub) -> None:
     p.add_argument("--model")
     p.add_argument("--weights")
     p.add_argument("--width", type=positive_float)
-    p.add_argument("--dataset", required=True, help="e.g. pairs:ROOT, chairs:ROOT:test, sintel:ROOT:clean")
+    p.add_argument("--dataset", required=True, help="e.g. pairs:ROOT, chairs:ROOT:test, sintel:ROOT:clean, "
+                   "gestures:ROOT:test (a generated gesture set's frames and exact flow)")
     p.add_argument("--limit", type=int, help="evaluate only the first N pairs")
     p.add_argument("--json", help="write results as JSON")
     p.add_argument("--quiet", action="store_true", help="no per-sample table")
     p.add_argument("--report", metavar="PREFIX", help="also write a Table III-style PREFIX.md and PREFIX.csv")
     p.set_defaults(func=cmd_eval)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """'WxH' -> (W, H)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise MiburiError(f"size must be WxH, e.g. 512x384, got {text!r}") from None
-    if w < 32 or h < 32:
-        raise MiburiError(f"size must be at least 32x32, got {text}")
-    return w, h
 
 
 def cmd_models(args) -> int:
@@ -111,8 +100,15 @@ def cmd_infer(args) -> int:
     return 0
 
 
+def with_gesture_data() -> None:
+    """Let flow specs name a generated gesture set (`gestures:ROOT`): the CLI sits above both layers."""
+    import miburi.gesture.data.flowpairs  # noqa: F401 - registers the kind
+
+
 def cmd_eval(args) -> int:
     from miburi.flow.data import parse_dataset_spec
+
+    with_gesture_data()
     from miburi.flow.evaluate import evaluate, summarize
     from miburi.flow.methods import load_method
     from miburi.utils.atomic import atomic_write_text

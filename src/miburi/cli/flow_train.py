@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from miburi.cli.flow import parse_size, positive_float
+from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
 
 
@@ -87,6 +87,8 @@ def register(sub) -> None:
 def cmd_train(args) -> int:
     from miburi.flow.train import TrainConfig, parse_crop, train
 
+    with_gesture_data()
+
     if args.threads:
         import torch
 
@@ -115,6 +117,8 @@ def cmd_train(args) -> int:
 
 def cmd_export(args) -> int:
     from miburi.flow.train import export_checkpoint
+
+    with_gesture_data()
 
     epe = None
     if args.val:

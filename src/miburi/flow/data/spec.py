@@ -28,6 +28,20 @@ KINDS = {
 }
 SPEC_HELP = ("chairs:ROOT[:train|test|all], sintel:ROOT:clean|final, kitti:ROOT, pairs:ROOT; "
              "join several with '+'")
+_EXTRA_HELP: list[str] = []
+
+
+def register_kind(kind: str, cls, key: str | None, options: tuple, default: str | None, *, help: str) -> None:
+    """Add a data set kind from a higher layer (the gesture package's frame pairs with exact flow)
+    without the flow layer importing it. `cls(root, **{key: option})` must honour the FlowDataset
+    contract: (img1, img2, flow, valid) samples, `names`, `masks(i)`."""
+    if kind not in KINDS:
+        _EXTRA_HELP.append(help)
+    KINDS[kind] = (cls, key, options, default)
+
+
+def spec_help() -> str:
+    return SPEC_HELP + "".join(f"; {h}" for h in _EXTRA_HELP)
 
 
 class FlowConcat(ConcatDataset):
@@ -48,7 +62,7 @@ class FlowConcat(ConcatDataset):
 def _parse_term(term: str) -> Dataset:
     kind, sep, rest = term.partition(":")
     if kind not in KINDS or not sep or not rest:
-        raise MiburiError(f"dataset spec {term!r}: expected KIND:ROOT[:OPTION] ({SPEC_HELP})")
+        raise MiburiError(f"dataset spec {term!r}: expected KIND:ROOT[:OPTION] ({spec_help()})")
     cls, key, options, default = KINDS[kind]
     root, option = rest, default
     head, colon, tail = rest.rpartition(":")
@@ -61,7 +75,7 @@ def _parse_term(term: str) -> Dataset:
         raise MiburiError(f"dataset spec {term!r}: {kind} needs one of {', '.join(options)} "
                           f"(e.g. {kind}:{rest}:{options[0]})")
     if not root:
-        raise MiburiError(f"dataset spec {term!r}: missing ROOT ({SPEC_HELP})")
+        raise MiburiError(f"dataset spec {term!r}: missing ROOT ({spec_help()})")
     return cls(root, **({key: option} if key else {}))
 
 
@@ -69,6 +83,6 @@ def parse_dataset_spec(spec: str) -> Dataset:
     """A data set for `spec`; a sum of several is a :class:`FlowConcat` (names kept in order)."""
     terms = [t.strip() for t in str(spec).split("+")]
     if not all(terms):
-        raise MiburiError(f"dataset spec {spec!r}: empty term ({SPEC_HELP})")
+        raise MiburiError(f"dataset spec {spec!r}: empty term ({spec_help()})")
     datasets = [_parse_term(t) for t in terms]
     return datasets[0] if len(datasets) == 1 else FlowConcat(datasets)

@@ -53,8 +53,8 @@ def write_gt_cache(dataset, out: str | Path, *, size: tuple[int, int], fmt: str 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from miburi.cli.flow import parse_size
     from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.utils.sizes import parse_size
 
     p = argparse.ArgumentParser(prog="python -m miburi.gesture.train.gtcache", description=__doc__.split("\n\n")[0])
     p.add_argument("--dataset", required=True, help="miburi:ROOT[:train|test|all] of a generated set")

@@ -1,0 +1,16 @@
+"""'WxH' frame sizes as every layer reads them from users (flags, module entry points)."""
+
+from __future__ import annotations
+
+from miburi.errors import MiburiError
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'WxH' -> (W, H)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise MiburiError(f"size must be WxH, e.g. 512x384, got {text!r}") from None
+    if w < 32 or h < 32:
+        raise MiburiError(f"size must be at least 32x32, got {text}")
+    return w, h

@@ -1,0 +1,63 @@
+"""A generated gesture set read as a flow data set (`gestures:ROOT`): frames as decoded, exact flow."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from miburi.cli.main import main
+from miburi.errors import MiburiError
+
+W, H = 64, 48
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    root = tmp_path_factory.mktemp("gen")
+    assert main(["data", "gestures", "--out", str(root), "--users", "2", "--reps", "1", "--size", f"{W}x{H}",
+                 "--fps", "8", "--seed", "0", "--clean", "--quiet", "--gestures", "on-the-left,on-the-right"]) == 0
+    return root
+
+
+def test_frame_pairs_carry_the_exact_flow_and_the_person(generated):
+    from miburi.flow.data import parse_dataset_spec
+    from miburi.gesture.data.flowpairs import GesturePairs
+    from miburi.gesture.synth.gt import load_flow, load_person_mask
+
+    ds = parse_dataset_spec(f"gestures:{generated}:all")
+    assert isinstance(ds, GesturePairs) and len(ds) == len(ds.names) > 0
+    every = GesturePairs(generated, "all", stride=1)
+    assert len(every) > len(ds)  # one pair in 10 by default
+    img1, img2, flow, valid = ds[1]
+    assert img1.shape == img2.shape == (3, H, W) and flow.shape == (2, H, W) and bool(valid.all())
+    clip, t = ds.names[1].split("#")
+    assert np.allclose(flow.numpy().transpose(1, 2, 0), load_flow(generated, clip, int(t) + 1))
+    person = ds.masks(1)["person"]
+    assert person.shape == (H, W) and person.any() and np.array_equal(person, load_person_mask(generated, clip, int(t) + 1))
+
+
+def test_flow_eval_on_the_gestures_reports_epe_on_the_person(generated, tmp_path):
+    from miburi.flow.data import parse_dataset_spec
+
+    out = tmp_path / "zero.json"
+    assert main(["flow", "eval", "--model", "zero", "--dataset", f"gestures:{generated}:all", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    ds = parse_dataset_spec(f"gestures:{generated}:all")
+    magnitude = np.mean([float(np.linalg.norm(ds[i][2].numpy(), axis=0).mean()) for i in range(len(ds))])
+    assert res["mean_epe"] == pytest.approx(magnitude, rel=1e-5)  # zero flow's error is the motion itself
+    assert res["mean_epe_person"] > res["mean_epe"]  # the person is what moves
+
+
+def test_a_set_without_exact_flow_is_a_clear_error(generated, tmp_path):
+    import shutil
+
+    from miburi.gesture.data.flowpairs import GesturePairs
+
+    copy = tmp_path / "copy"
+    shutil.copytree(generated, copy)
+    victim = sorted((copy / "gt").rglob("*.npz"))[0]
+    victim.unlink()
+    with pytest.raises(MiburiError, match=f"{victim}: no exact flow"):
+        GesturePairs(copy, "all")
