@@ -31,3 +31,12 @@ def truncated_copy(src: Path, dst: Path, frac: float = 0.6) -> Path:
     data = src.read_bytes()
     dst.write_bytes(data[: int(len(data) * frac)])
     return dst
+
+
+def generate_mirror_pair(root: Path, w: int = 64, h: int = 48) -> Path:
+    """Two mirror-image gestures from `miburi data gestures` (2 users, 1 rep), with exact flow."""
+    from miburi.cli.main import main
+
+    assert main(["data", "gestures", "--out", str(root), "--users", "2", "--reps", "1", "--size", f"{w}x{h}",
+                 "--fps", "8", "--seed", "0", "--clean", "--quiet", "--gestures", "on-the-left,on-the-right"]) == 0
+    return root

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from gesture_videos import generate_mirror_pair
 
 from miburi.cli.main import main
 from miburi.errors import MiburiError
@@ -15,10 +16,7 @@ W, H = 64, 48
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    root = tmp_path_factory.mktemp("gen")
-    assert main(["data", "gestures", "--out", str(root), "--users", "2", "--reps", "1", "--size", f"{W}x{H}",
-                 "--fps", "8", "--seed", "0", "--clean", "--quiet", "--gestures", "on-the-left,on-the-right"]) == 0
-    return root
+    return generate_mirror_pair(tmp_path_factory.mktemp("gen"), W, H)
 
 
 def test_frame_pairs_carry_the_exact_flow_and_the_person(generated):

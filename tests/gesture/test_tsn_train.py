@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from gesture_videos import generate_mirror_pair
 
 from miburi.cli.main import main
 from miburi.errors import MiburiError
@@ -154,10 +155,7 @@ def videos(tmp_path_factory):
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     """Two mirror-image gestures from `miburi data gestures`, with exact ground-truth flow."""
-    root = tmp_path_factory.mktemp("miburi")
-    assert main(["data", "gestures", "--out", str(root), "--users", "2", "--reps", "1", "--size", f"{W}x{H}",
-                 "--fps", "8", "--seed", "0", "--clean", "--quiet", "--gestures", "on-the-left,on-the-right"]) == 0
-    return root
+    return generate_mirror_pair(tmp_path_factory.mktemp("miburi"), W, H)
 
 
 def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, tmp_path, capsys):
