@@ -69,6 +69,8 @@ def parse_args(argv=None):
     p.add_argument("--workers", type=int, default=1,
                    help="processes side by side: flow extraction in shards, the two evaluations at once "
                         "(with --threads 1, one per core)")
+    p.add_argument("--no-flow-epe", dest="flow_epe", action="store_false",
+                   help="skip each row's flow EPE on the unseen clips (TV-L1's takes ~30 min here)")
     p.add_argument("--report-only", action="store_true", help="only rewrite the docs from cached results")
     return p.parse_args(argv)
 
@@ -212,26 +214,75 @@ def idt_row(a, runs: Path) -> dict:
     return {"row": "idt", "model": str(out), "test": pick(metrics(r)), "unseen": pick(metrics(u))}
 
 
+def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
+    """`miburi flow eval` arguments for the flow a row's TSN reads: its model folder's own flow
+    network (end-to-end rows fine-tuned it), else the method with the study's weights."""
+    if row == "idt":
+        return None
+    own = runs / "tsn" / row / "flow.safetensors"
+    if own.exists():
+        return ["--weights", str(own)]  # the card beside it names the network
+    base = row.removesuffix(BNI)
+    if row.endswith(E2E):
+        return None  # its fine-tuned flow lives only in its model folder
+    if base in NETWORKS:
+        weights = study_weights(base, a)
+        return None if weights is None else ["--weights", str(weights)]
+    return ["--model", base]
+
+
+def flow_quality(row: str, a, runs: Path) -> dict | None:
+    """EPE of the row's flow against the generator's exact flow on the unseen people's clips (every
+    10th frame pair at the videos' 320x240), over the frame and over the gesturing person: the
+    paper's thesis, better flow -> better gestures, checked across every row, not one pair."""
+    args = flow_eval_args(row, a, runs)
+    if args is None:
+        return None
+    out = runs / "eval" / f"{row}.flow.json"
+    if not out.exists():
+        miburi("flow", "eval", *args, "--dataset", f"gestures:{a.unseen}:all", "--json", str(out), "--quiet",
+               log=runs / f"{row}.log")
+    r = json.loads(out.read_text())
+    return {"epe": r["mean_epe"], "epe_person": r.get("mean_epe_person"), "pairs": len(r["samples"]),
+            "date": dt.date.today().isoformat(), "machine": this_machine()}
+
+
+def flow_accuracy_rank(rows: list[dict]) -> str | None:
+    """Spearman's rank correlation of the flow's EPE on the person with unseen accuracy over the TSN rows."""
+    from scipy.stats import spearmanr
+
+    pts = [(r["flow_epe"]["epe_person"], r["unseen"]["accuracy"]) for r in rows
+           if (r.get("flow_epe") or {}).get("epe_person") is not None]
+    if len(pts) < 4:
+        return None
+    rho, p = spearmanr(*zip(*pts))
+    holds = "holds" if rho < 0 and p < ALPHA else "not shown"
+    return (f"- better flow, better gestures, across all {len(pts)} TSN rows with a flow EPE: Spearman's rho between "
+            f"the flow's EPE on the person and unseen accuracy = {rho:.2f} (p = {p:.3f}) -> **{holds}**")
+
+
 def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
-    lines = ["| method | accuracy, rep-4 test (%) | accuracy, unseen people (%) | s per video (CPU) | paper (end-to-end): acc % / s (TITAN X) |",
-             "|---|---:|---:|---:|---|"]
+    lines = ["| method | accuracy, rep-4 test (%) | accuracy, unseen people (%) | s per video (CPU) | flow EPE, person / frame (px) "
+             "| paper (end-to-end): acc % / s (TITAN X) |", "|---|---:|---:|---:|---:|---|"]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["method", "test_accuracy", "unseen_accuracy", "seconds_per_video", "paper_accuracy", "paper_seconds"])
+    w.writerow(["method", "test_accuracy", "unseen_accuracy", "seconds_per_video", "flow_epe_person", "flow_epe",
+                "paper_accuracy", "paper_seconds"])
     for r in rows:
         pa, ps = PAPER.get(r["row"], (None, None))
         paper = "–" if pa is None else f"{pa:.1f}" + (f" / {ps:.1f}" if ps else "")
         sec = r["test"]["seconds_per_video"]
+        fq = r.get("flow_epe") or {}
+        epe = f"{fq['epe_person']:.2f} / {fq['epe']:.2f}" if fq.get("epe_person") is not None else "–"
         lines.append(f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} "
-                     f"| {sec:.2f} | {paper} |" if sec is not None else
-                     f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} | – | {paper} |")
-        w.writerow([LABEL[r["row"]], r["test"]["accuracy"], r["unseen"]["accuracy"], sec, pa, ps])
+                     f"| {'–' if sec is None else f'{sec:.2f}'} | {epe} | {paper} |")
+        w.writerow([LABEL[r["row"]], r["test"]["accuracy"], r["unseen"]["accuracy"], sec, fq.get("epe_person"), fq.get("epe"),
+                    pa, ps])
     for m in missing:
-        lines.append(f"| {LABEL[m]} | not run yet | | | {PAPER.get(m, ('–',))[0]} |")
+        lines.append(f"| {LABEL[m]} | not run yet | | | | {PAPER.get(m, ('–',))[0]} |")
     return "\n".join(lines), buf.getvalue()
 
 
-FLOW_EPE = {"dis-medium": 2.28, "dis-fast": 3.20, "tvl1": 2.79}  # generated-Chairs test EPE, docs/results.md
 FLOW_EVAL = REPO / "docs" / "records" / "flow" / "eval"  # the flow study's records: Chairs-synth test EPE per method
 
 
@@ -318,6 +369,8 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
 
     pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
          "dis-medium", "dis-fast", "the paper's thesis")
+    if (rank := flow_accuracy_rank(rows)) is not None:
+        out.append(rank)
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
     pair(f"iDT+FV+SVM is more accurate than TSN ({LABEL[ref]})", "idt", ref, "paper, TSN/TV-L1: 98.3 vs 96.9")
     def net(*names):  # the paper trains every network end to end: those rows once all of them exist, like with like
@@ -425,7 +478,9 @@ def epochs_of(rows: list[dict], suffix: str, default: float) -> str:
 def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
     docs = REPO / a.docs
     md, csv_text = table(rows, missing)
-    (docs / "results_gesture.csv").write_text(csv_text)
+    from miburi.utils.atomic import atomic_write_text
+
+    atomic_write_text(docs / "results_gesture.csv", csv_text)
     plot(rows, docs / "img" / "gesture_speed_accuracy.png")
     body = "\n".join([
         BEGIN, "",
@@ -445,14 +500,14 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
         md, "", "Paper findings checked at this scale:", "", *findings(rows, stuck=predicts_no_motion()), "",
         "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
-    (docs / "results_gesture.md").write_text(body + "\n")
+    atomic_write_text(docs / "results_gesture.md", body + "\n")
     results = docs / "results.md"
     text = results.read_text() if results.exists() else "# Results\n"
     if BEGIN in text:
         text = text[:text.index(BEGIN)] + body + text[text.index(END) + len(END):]
     else:
         text = text.rstrip() + "\n\n## Gesture recognition (Table IV at CPU scale)\n\n" + body + "\n"
-    results.write_text(text)
+    atomic_write_text(results, text)
 
 
 def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> dict | None:
@@ -468,12 +523,18 @@ def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> 
     return None
 
 
-def save_row(result: dict, a, records: Path) -> None:
+def add_to_record(result: dict, records: Path) -> None:
+    """A later measurement of a finished row (its flow EPE): the row keeps its own date and machine."""
     from miburi.utils.atomic import atomic_write_text
 
+    atomic_write_text(records / f"{result['row']}.json", json.dumps(result, indent=1) + "\n")
+
+
+def save_row(result: dict, a, records: Path) -> dict:
     result = {**result, "date": dt.date.today().isoformat(), "machine": this_machine(),
               "data": a.data, "unseen_data": a.unseen}
-    atomic_write_text(records / f"{result['row']}.json", json.dumps(result, indent=1) + "\n")
+    add_to_record(result, records)
+    return result
 
 
 def main(argv=None) -> int:
@@ -493,7 +554,11 @@ def main(argv=None) -> int:
         if result is None and not a.report_only:
             result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
             if result is not None:
-                save_row(result, a, records)
+                result = save_row(result, a, records)
+        if result is not None and "flow_epe" not in result and not a.report_only and a.flow_epe:
+            if (fq := flow_quality(row, a, runs)) is not None:
+                result = {**result, "flow_epe": fq}
+                add_to_record(result, records)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
     write_docs(rows, missing, a, time.time() - t0)

@@ -115,6 +115,29 @@ def test_per_clip_results_from_either_evaluation(gesture):
     assert gesture.per_clip(tsn) == {"a/u1": 1, "b/u1": 0} and gesture.per_clip(idt) == {"a/u1": 0}
 
 
+def test_flow_epe_on_the_gestures_is_a_column_and_a_rank_finding(gesture, tmp_path):
+    def row(name, acc, person):
+        return {"row": name, "test": {"accuracy": acc, "seconds_per_video": 1.0}, "unseen": {"accuracy": acc},
+                "flow_epe": {"epe": person / 4, "epe_person": person}}
+
+    rows = [row("dis-medium", 0.8, 0.5), row("dis-fast", 0.6, 0.9), row("flownets", 0.2, 2.0),
+            row("flownext32", 0.3, 1.5), row("midflownext32", 0.25, 1.8)]
+    md, csv_text = gesture.table(rows, ["tvl1"])
+    assert "| TSN / DIS-medium | 80.0 | 80.0 | 1.00 | 0.50 / 0.12 | – |" in md and "| TSN / TV-L1 | not run yet |" in md
+    assert csv_text.splitlines()[0].split(",")[4:6] == ["flow_epe_person", "flow_epe"]
+    out = "\n".join(gesture.findings(rows))
+    assert "across all 5 TSN rows with a flow EPE: Spearman's rho between the flow's EPE on the person and " \
+           "unseen accuracy = -1.00 (p = 0.000) -> **holds**" in out
+    # which flow a row reads: its model folder's own network first (end-to-end rows changed it)
+    runs = tmp_path / "runs"
+    (runs / "tsn" / "flownext32-e2e").mkdir(parents=True)
+    a = gesture.parse_args([])
+    assert gesture.flow_eval_args("flownext32-e2e", a, runs) is None
+    (runs / "tsn" / "flownext32-e2e" / "flow.safetensors").write_bytes(b"")
+    assert gesture.flow_eval_args("flownext32-e2e", a, runs) == ["--weights", str(runs / "tsn" / "flownext32-e2e" / "flow.safetensors")]
+    assert gesture.flow_eval_args("dis-fast", a, runs) == ["--model", "dis-fast"] and gesture.flow_eval_args("idt", a, runs) is None
+
+
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
     runs, records = tmp_path / "runs", tmp_path / "records"
     (runs / "flownets").mkdir(parents=True)

@@ -54,6 +54,7 @@ class GesturePairs(Dataset):
         if not self.samples:
             raise MiburiError(f"{self.root}: no frame pairs in split {split!r}")
         self._frames: tuple[int, np.ndarray] | None = None  # the last decoded clip: pairs come in clip order
+        self._flow: tuple[int, np.ndarray] | None = None  # the last sample's exact flow, for masks(i) after self[i]
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -75,9 +76,14 @@ class GesturePairs(Dataset):
         frames = self._clip_frames(k)
         if t + 1 >= len(frames):
             raise DataError(f"{self.clips[k].path}: {len(frames)} frames decoded, the ground truth has more")
-        gt, frame = self._gt(index % len(self))
-        flow = _resize_flow(gt.flow(frame), frames.shape[2], frames.shape[1])
+        flow = self._exact_flow(index % len(self), frames.shape[2], frames.shape[1])
         return frames[t], frames[t + 1], flow, np.ones(flow.shape[:2], bool)
+
+    def _exact_flow(self, index: int, w: int, h: int) -> np.ndarray:
+        if self._flow is None or self._flow[0] != index:
+            gt, frame = self._gt(index)
+            self._flow = (index, _resize_flow(gt.flow(frame), w, h))
+        return self._flow[1]
 
     def __getitem__(self, index: int):
         if not -len(self) <= index < len(self):
@@ -97,8 +103,7 @@ class GesturePairs(Dataset):
             person = cv2.resize(person.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
         out = {"person": person}
         if boundary:
-            flow = _resize_flow(gt.flow(frame), w, h)
-            out["boundary"] = motion_boundary_mask(flow, valid=np.ones((h, w), bool))
+            out["boundary"] = motion_boundary_mask(self._exact_flow(index % len(self), w, h), valid=np.ones((h, w), bool))
         return out
 
 
