@@ -235,6 +235,7 @@ def flow_quality(row: str, a, runs: Path) -> dict | None:
     """EPE of the row's flow against the generator's exact flow on the unseen people's clips (every
     10th frame pair at the videos' 320x240), over the frame and over the gesturing person: the
     paper's thesis, better flow -> better gestures, checked across every row, not one pair."""
+    row = row.removesuffix(BNI)  # a BN-Inception row reads its fixed-flow row's flow
     args = flow_eval_args(row, a, runs)
     if args is None:
         return None
