@@ -248,6 +248,23 @@ def flow_quality(row: str, a, runs: Path) -> dict | None:
             "date": dt.date.today().isoformat(), "machine": this_machine()}
 
 
+def zero_flow_quality(a, runs: Path, records: Path) -> dict | None:
+    """The same EPE for a flow of zeros: what a method that sees no motion scores (kept in the records)."""
+    rec = records / "zero-flow.json"
+    if rec.exists():
+        return json.loads(rec.read_text())
+    if a.report_only or not a.flow_epe:
+        return None
+    out = runs / "eval" / "zero.flow.json"
+    if not out.exists():
+        miburi("flow", "eval", "--model", "zero", "--dataset", f"gestures:{a.unseen}:all", "--json", str(out), "--quiet",
+               log=runs / "zero.log")
+    r = json.loads(out.read_text())
+    fq = {"epe": r["mean_epe"], "epe_person": r.get("mean_epe_person"), "pairs": len(r["samples"]), "data": a.unseen}
+    add_to_record({"row": "zero-flow", **fq}, records)
+    return fq
+
+
 def flow_accuracy_rank(rows: list[dict]) -> str | None:
     """Spearman's rank correlation of the flow's EPE on the person with unseen accuracy over the TSN rows."""
     from scipy.stats import spearmanr
@@ -476,7 +493,7 @@ def epochs_of(rows: list[dict], suffix: str, default: float) -> str:
     return "/".join(f"{e:g}" for e in seen or [default])
 
 
-def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
+def write_docs(rows: list[dict], missing: list[str], a, elapsed: float, zero: dict | None = None) -> None:
     docs = REPO / a.docs
     md, csv_text = table(rows, missing)
     from miburi.utils.atomic import atomic_write_text
@@ -498,7 +515,10 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float) -> None:
         "there, ~6.8 h of one core for the two sets; cheaper settings are no stand-in: 4 scales/2 warps or eps 0.05 "
         "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "
         f"iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
-        "Seconds per video: decoded frames to class, flow included, 1 process on this CPU.", "",
+        "Seconds per video: decoded frames to class, flow included, 1 process on this CPU. "
+        f"Flow EPE: `miburi flow eval` of the flow the row's TSN reads on `gestures:{a.unseen}:all` (every 10th frame "
+        "pair at 320x240 against the generator's exact flow), on the gesturing person / over the whole frame"
+        + (f"; a flow of zeros scores {zero['epe_person']:.2f} / {zero['epe']:.2f}" if zero else "") + ".", "",
         md, "", "Paper findings checked at this scale:", "", *findings(rows, stuck=predicts_no_motion()), "",
         "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
     atomic_write_text(docs / "results_gesture.md", body + "\n")
@@ -562,7 +582,7 @@ def main(argv=None) -> int:
                 add_to_record(result, records)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
-    write_docs(rows, missing, a, time.time() - t0)
+    write_docs(rows, missing, a, time.time() - t0, zero_flow_quality(a, runs, records))
     return 0
 
 
