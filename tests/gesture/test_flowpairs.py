@@ -59,3 +59,10 @@ def test_a_set_without_exact_flow_is_a_clear_error(generated, tmp_path):
     victim.unlink()
     with pytest.raises(MiburiError, match=f"{victim}: no exact flow"):
         GesturePairs(copy, "all")
+
+
+def test_a_flow_network_trains_on_the_gestures(generated, tmp_path):
+    out = tmp_path / "net"
+    assert main(["flow", "train", "--model", "flownets", "--width", "0.125", "--dataset", f"gestures:{generated}:all",
+                 "--steps", "2", "--batch", "2", "--crop", "32x48", "--workers", "0", "--out", str(out), "--quiet"]) == 0
+    assert (out / "model.safetensors").stat().st_size > 0
