@@ -269,13 +269,13 @@ def flow_accuracy_rank(rows: list[dict]) -> str | None:
     """Spearman's rank correlation of the flow's EPE on the person with unseen accuracy over the TSN rows."""
     from scipy.stats import spearmanr
 
-    pts = [(r["flow_epe"]["epe_person"], r["unseen"]["accuracy"]) for r in rows
-           if (r.get("flow_epe") or {}).get("epe_person") is not None]
+    pts = [(r["flow_epe"]["epe_person"], r["unseen"]["accuracy"]) for r in rows  # one backbone: BN-Inception
+           if (r.get("flow_epe") or {}).get("epe_person") is not None and not r["row"].endswith(BNI)]  # rows repeat a flow
     if len(pts) < 4:
         return None
     rho, p = spearmanr(*zip(*pts))
     holds = "holds" if rho < 0 and p < ALPHA else "not shown"
-    return (f"- better flow, better gestures, across all {len(pts)} TSN rows with a flow EPE: Spearman's rho between "
+    return (f"- better flow, better gestures, across all {len(pts)} small-backbone TSN rows with a flow EPE: Spearman's rho between "
             f"the flow's EPE on the person and unseen accuracy = {rho:.2f} (p = {p:.3f}) -> **{holds}**")
 
 
