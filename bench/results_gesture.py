@@ -448,14 +448,14 @@ def plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    fig, ax = plt.subplots(figsize=(9.5, 4.6))
     pts = [(r["row"], r["test"]["seconds_per_video"], 100 * r["unseen"]["accuracy"]) for r in rows
            if r["test"]["seconds_per_video"] is not None]
-    for row, sec, acc in pts:
-        ax.scatter(sec, acc, s=40)
-        # a slightly higher point close by keeps the label above it; this one goes under its point
-        below = any(abs(math.log10(s2 / sec)) < 0.2 and 0 <= a2 - acc < 8 and r2 != row for r2, s2, a2 in pts)
-        ax.annotate(LABEL[row], (sec, acc), fontsize=8, xytext=(4, -10 if below else 3), textcoords="offset points")
+    markers, colors = "osD^vP*Xh<>p", plt.get_cmap("tab20").colors
+    for k, (row, sec, acc) in enumerate(pts):  # a legend, not labels: a dozen rows crowd the low corner
+        ax.scatter(sec, acc, s=55, marker=markers[k % len(markers)], color=colors[k % len(colors)],
+                   edgecolor="black", linewidth=0.4, label=f"{LABEL[row]} ({acc:.0f} %, {sec:.1f} s)")
+    ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8, frameon=False)
     ax.set_xscale("log")
     from matplotlib.ticker import FormatStrFormatter, FuncFormatter
 
