@@ -22,6 +22,7 @@ from torch.utils.data import Dataset
 from miburi.errors import DataError, MiburiError
 from miburi.flow.data.base import to_chw
 from miburi.flow.data.spec import register_kind
+from miburi.gesture.synth.gt import resize_flow
 
 from .miburi import SPLITS, load_miburi
 from .video import read_video
@@ -82,7 +83,7 @@ class GesturePairs(Dataset):
     def _exact_flow(self, index: int, w: int, h: int) -> np.ndarray:
         if self._flow is None or self._flow[0] != index:
             gt, frame = self._gt(index)
-            self._flow = (index, _resize_flow(gt.flow(frame), w, h))
+            self._flow = (index, resize_flow(gt.flow(frame), (w, h)))
         return self._flow[1]
 
     def __getitem__(self, index: int):
@@ -105,15 +106,6 @@ class GesturePairs(Dataset):
         if boundary:
             out["boundary"] = motion_boundary_mask(self._exact_flow(index % len(self), w, h), valid=np.ones((h, w), bool))
         return out
-
-
-def _resize_flow(flow: np.ndarray, w: int, h: int) -> np.ndarray:
-    """The exact flow at the video's size, its values in the video's pixels."""
-    h0, w0 = flow.shape[:2]
-    if (h0, w0) == (h, w):
-        return flow.astype(np.float32)
-    small = cv2.resize(flow, (w, h), interpolation=cv2.INTER_AREA)
-    return (small * np.array([w / w0, h / h0], np.float32)).astype(np.float32)
 
 
 register_kind("gestures", GesturePairs, "split", SPLITS, "test",

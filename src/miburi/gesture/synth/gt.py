@@ -150,6 +150,17 @@ def non_occluded(labels_a: np.ndarray, labels_b: np.ndarray, flow: np.ndarray) -
     return out
 
 
+def resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 2) flow at `size` (W, H), its values rescaled: in pixels of the new size."""
+    import cv2
+
+    h0, w0 = flow.shape[:2]
+    if (w0, h0) == tuple(size):
+        return flow.astype(np.float32)
+    small = cv2.resize(flow, tuple(size), interpolation=cv2.INTER_AREA)
+    return (small * np.array([size[0] / w0, size[1] / h0], np.float32)).astype(np.float32)
+
+
 def load_flow(root: str | os.PathLike, clip: ClipId | str, frame: int) -> np.ndarray:
     """Exact flow (H, W, 2) float32 from 1-based frame N to N+1 of a generated clip."""
     return GroundTruth.of(root, clip).flow(frame)

@@ -104,14 +104,11 @@ def _gt_source(item: VideoItem):
 
 def _gt_fields(src, fields: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """Exact flow of the given 0-based fields, resized to `size` (W, H) with values rescaled."""
-    from miburi.gesture.synth.gt import load_flow
+    from miburi.gesture.synth.gt import load_flow, resize_flow
 
     out = []
     for f in fields:
-        flow = load_flow(src[0], src[1], int(f) + 1)
-        h0, w0 = flow.shape[:2]
-        small = cv2.resize(flow, size, interpolation=cv2.INTER_AREA) * np.array([size[0] / w0, size[1] / h0], np.float32)
-        out.append(small.transpose(2, 0, 1))
+        out.append(resize_flow(load_flow(src[0], src[1], int(f) + 1), size).transpose(2, 0, 1))
     return np.stack(out).astype(np.float32)
 
 
