@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from miburi.gesture import compare
+
 REPO = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- gesture-results:begin -->", "<!-- gesture-results:end -->"
 # Table IV of the paper (../shared/paper.tex): MIBURI accuracy %, recognition runtime s (TITAN X)
@@ -190,10 +192,11 @@ def evaluate(model: Path, a, runs: Path, row: str) -> dict:
 
 
 def per_clip(result: dict) -> dict[str, int]:
-    """clip id -> 1 if classified right: two rows are then compared clip by clip (McNemar)."""
-    if "predictions" in result:  # `gesture idt`'s form
-        return {v["clip"]: int(v["label"] == v["pred"]) for v in result["predictions"] if v["label"] is not None}
-    return {v["clip_id"]: int(v["label"] == v["predicted"]) for v in result.get("per_video", [])}
+    """clip id -> 1 if classified right: two rows are then compared clip by clip (McNemar); {} for a
+    result from before evaluations kept them."""
+    if "per_video" not in result and "predictions" not in result:
+        return {}
+    return {k: int(v) for k, v in compare.per_clip(result).items()}
 
 
 def idt_row(a, runs: Path) -> dict:
@@ -331,17 +334,11 @@ def p_value(a: dict, b: dict) -> tuple[float, str] | None:
         common = ca.keys() & cb.keys()
         wins = sum(1 for k in common if ca[k] and not cb[k])
         losses = sum(1 for k in common if cb[k] and not ca[k])
-        n = wins + losses
-        p = min(1.0, 2 * sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2 ** n) if n else 1.0
-        return p, f"McNemar over {len(common)} clips"
+        return compare.mcnemar_p(wins, losses), f"McNemar over {len(common)} clips"
     na, nb = ua.get("videos"), ub.get("videos")
     if not na or not nb:
         return None
-    pa, pb = ua["accuracy"], ub["accuracy"]
-    pool = (pa * na + pb * nb) / (na + nb)
-    se = math.sqrt(pool * (1 - pool) * (1 / na + 1 / nb))
-    p = math.erfc(abs(pa - pb) / se / math.sqrt(2)) if se else 1.0
-    return p, f"two-proportion z over {na} + {nb} clips"
+    return compare.two_proportion_p(ua["accuracy"], na, ub["accuracy"], nb), f"two-proportion z over {na} + {nb} clips"
 
 
 def significance(a: dict, b: dict) -> str:
