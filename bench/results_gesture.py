@@ -226,6 +226,8 @@ def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
     if own.exists():
         return ["--weights", str(own)]  # the card beside it names the network
     base = row.removesuffix(BNI)
+    if base == "tvl1":  # its TSN reads TV-L1 computed at 160x120: score that field, upsampled
+        return ["--model", "tvl1", "--size", a.tvl1_size]
     if row.endswith(E2E):
         return None  # its fine-tuned flow lives only in its model folder
     if base in NETWORKS:
@@ -248,7 +250,8 @@ def flow_quality(row: str, a, runs: Path) -> dict | None:
                log=runs / f"{row}.log")
     r = json.loads(out.read_text())
     return {"epe": r["mean_epe"], "epe_person": r.get("mean_epe_person"), "pairs": len(r["samples"]),
-            "date": dt.date.today().isoformat(), "machine": this_machine()}
+            **({"computed_at": r["size"]} if r.get("size") else {}), "date": dt.date.today().isoformat(),
+            "machine": this_machine()}
 
 
 def zero_flow_quality(a, runs: Path, records: Path) -> dict | None:

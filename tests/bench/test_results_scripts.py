@@ -136,6 +136,7 @@ def test_flow_epe_on_the_gestures_is_a_column_and_a_rank_finding(gesture, tmp_pa
     (runs / "tsn" / "flownext32-e2e" / "flow.safetensors").write_bytes(b"")
     assert gesture.flow_eval_args("flownext32-e2e", a, runs) == ["--weights", str(runs / "tsn" / "flownext32-e2e" / "flow.safetensors")]
     assert gesture.flow_eval_args("dis-fast", a, runs) == ["--model", "dis-fast"] and gesture.flow_eval_args("idt", a, runs) is None
+    assert gesture.flow_eval_args("tvl1", a, runs) == ["--model", "tvl1", "--size", "160x120"]  # the size its TSN reads
 
 
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):

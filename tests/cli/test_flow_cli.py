@@ -140,3 +140,15 @@ def test_no_traceback_from_the_real_command(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "missing.png" in proc.stderr
+
+
+def test_eval_at_a_smaller_size_scores_the_upsampled_field(pairs_root, tmp_path, capsys):
+    full, half = tmp_path / "full.json", tmp_path / "half.json"
+    base = ["flow", "eval", "--model", "dis-fast", "--dataset", f"pairs:{pairs_root}", "--quiet"]
+    assert run([*base, "--json", str(full)], capsys)[0] == 0
+    assert run([*base, "--size", "48x32", "--json", str(half)], capsys)[0] == 0
+    f, h = json.loads(full.read_text()), json.loads(half.read_text())
+    assert h["size"] == "48x32" and f["size"] is None
+    assert len(h["samples"]) == 2 and h["mean_epe"] != f["mean_epe"]
+    code, _, err = run([*base, "--size", "48"], capsys)
+    assert code == 2 and "48" in err

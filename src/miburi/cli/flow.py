@@ -36,6 +36,8 @@ def register(sub) -> None:
     p.add_argument("--dataset", required=True, help="e.g. pairs:ROOT, chairs:ROOT:test, sintel:ROOT:clean, "
                    "gestures:ROOT:test (a generated gesture set's frames and exact flow)")
     p.add_argument("--limit", type=int, help="evaluate only the first N pairs")
+    p.add_argument("--size", metavar="WxH", help="run the method on frames resized to WxH (its flow is resized back "
+                   "to the ground truth's grid): the field a pipeline that computes flow at WxH sees")
     p.add_argument("--json", help="write results as JSON")
     p.add_argument("--quiet", action="store_true", help="no per-sample table")
     p.add_argument("--report", metavar="PREFIX", help="also write a Table III-style PREFIX.md and PREFIX.csv")
@@ -114,6 +116,10 @@ def cmd_eval(args) -> int:
     from miburi.utils.atomic import atomic_write_text
 
     method = load_method(args.model, weights=args.weights, width=args.width)
+    if args.size:
+        from miburi.flow.resized import AtSize
+
+        method = AtSize(method, parse_size(args.size))
     dataset = parse_dataset_spec(args.dataset)
     if len(dataset) == 0:
         raise MiburiError(f"{args.dataset}: no pairs found")
@@ -128,7 +134,7 @@ def cmd_eval(args) -> int:
             print(f"{r.name:<24} {r.epe:>8.3f} {cells} {r.seconds:>8.3f}")
     print(f"{name} on {args.dataset}: mean EPE {summary['mean_epe']:.3f} over {len(results)} pairs")
     if args.json:
-        payload = {"model": name, "dataset": args.dataset, **summary, "samples": [r.as_dict() for r in results]}
+        payload = {"model": name, "dataset": args.dataset, "size": args.size, **summary, "samples": [r.as_dict() for r in results]}
         atomic_write_text(args.json, json.dumps(payload, indent=2) + "\n")
     if args.report:
         from miburi.flow.report import eval_report, write_report
