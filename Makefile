@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test install bench bench-quick results-flow results-gesture clean ros browser
+.PHONY: demo test lint install bench bench-quick results-flow results-gesture clean ros browser
 
 install: $(STAMP)
 
@@ -29,6 +29,11 @@ browser:
 
 test: $(STAMP) ros browser
 	$(BIN)/pytest
+
+# ruff is not a dependency of the package: installed into the venv on first use
+lint: $(STAMP)
+	test -x $(BIN)/ruff || $(BIN)/pip install -q --disable-pip-version-check ruff==0.17.7
+	$(BIN)/ruff check src tests bench
 
 clean:
 	rm -rf out .pytest_cache

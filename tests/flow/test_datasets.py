@@ -9,8 +9,7 @@ import pytest
 import torch
 
 from miburi.errors import DataError, MiburiError
-from miburi.flow.data import (FlowConcat, FlowPairs, FlyingChairs, Kitti2015, Sintel,
-                              motion_boundary_mask, parse_dataset_spec)
+from miburi.flow.data import FlowConcat, FlowPairs, FlyingChairs, Kitti2015, Sintel, motion_boundary_mask, parse_dataset_spec
 from miburi.flow.io import write_flo, write_image, write_kitti_flow
 
 H, W = 8, 12

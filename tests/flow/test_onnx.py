@@ -9,8 +9,8 @@ pytest.importorskip("onnxscript", reason="onnxscript not installed (pip install 
 from miburi.cli.main import main  # noqa: E402
 from miburi.flow.models import create_model  # noqa: E402
 from miburi.flow.onnx_export import run_session, session  # noqa: E402
-from miburi.flow.weights import save_weights  # noqa: E402
 from miburi.flow.runtime import prepare, relative_error  # noqa: E402
+from miburi.flow.weights import save_weights  # noqa: E402
 
 
 def _pair(h, w, seed):

@@ -8,16 +8,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from gesture_videos import truncated_copy, write_clip
 
 from miburi.cli.main import main
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.data import load_folder
 from miburi.gesture.extract import LOG, extract_dataset
 from miburi.gesture.flowcache import (
-    ClipWriter, dequantize, flow_length, quantize, read_flow_cache, read_flow_stack, read_flow_stacks,
+    ClipWriter,
+    dequantize,
+    flow_length,
+    quantize,
+    read_flow_cache,
+    read_flow_stack,
+    read_flow_stacks,
 )
-
-from gesture_videos import truncated_copy, write_clip
 
 STEP = 40 / 255  # one grey level in pixels
 

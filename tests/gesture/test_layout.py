@@ -6,9 +6,22 @@ import pytest
 
 from miburi.errors import MiburiError
 from miburi.gesture.layout import (
-    ANNOTATION_COLUMNS, CLASSES, GESTURES, Annotation, ClipId, class_index, clip_id, parse_clip_id,
-    protocol_split, read_annotations, read_class_index, read_split_list, scan_videos, video_path,
-    write_annotations, write_tsn_lists,
+    ANNOTATION_COLUMNS,
+    CLASSES,
+    GESTURES,
+    Annotation,
+    ClipId,
+    class_index,
+    clip_id,
+    parse_clip_id,
+    protocol_split,
+    read_annotations,
+    read_class_index,
+    read_split_list,
+    scan_videos,
+    video_path,
+    write_annotations,
+    write_tsn_lists,
 )
 
 

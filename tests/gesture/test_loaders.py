@@ -7,17 +7,22 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
+from gesture_videos import truncated_copy, write_clip
 
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.data import (
-    TruncatedVideo, iter_frames, load_folder, load_isogd, load_miburi, load_ucf, parse_gesture_spec,
-    probe_video, read_video,
+    TruncatedVideo,
+    iter_frames,
+    load_folder,
+    load_isogd,
+    load_miburi,
+    load_ucf,
+    parse_gesture_spec,
+    probe_video,
+    read_video,
 )
 from miburi.gesture.data import video as video_mod
 from miburi.gesture.layout import Annotation, write_annotations, write_tsn_lists
-
-from gesture_videos import truncated_copy, write_clip
-
 
 # --- video decoding ------------------------------------------------------------------------
 

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import pytest
+from gesture_videos import write_clip
 
 from miburi.cli.main import main
 from miburi.errors import MiburiError
 from miburi.gesture.data import load_miburi, probe_video
 from miburi.gesture.layout import read_annotations
 from miburi.gesture.record import capture_camera, file_take, next_repetition, record_from_file
-
-from gesture_videos import write_clip
 
 
 def test_record_from_file_files_next_repetition(tmp_path, capsys):

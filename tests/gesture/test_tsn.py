@@ -7,12 +7,11 @@ import pytest
 import torch
 
 from miburi.errors import DataError, MiburiError
-from miburi.gesture.tsn import TSN, BNInception, SmallFlowNet
-from miburi.gesture.tsn.flowstack import stack_fields, eval_stacks
-from miburi.gesture.tsn.sampling import snippet_fields, eval_offsets, train_offsets
 from miburi.gesture.layout import CLASSES
-from miburi.gesture.tsn.transforms import (center_crop, flip, mirror_labels, multiscale_crop, normalize, ten_crop,
-                                           train_transform)
+from miburi.gesture.tsn import TSN, BNInception, SmallFlowNet
+from miburi.gesture.tsn.flowstack import eval_stacks, stack_fields
+from miburi.gesture.tsn.sampling import eval_offsets, snippet_fields, train_offsets
+from miburi.gesture.tsn.transforms import center_crop, flip, mirror_labels, multiscale_crop, normalize, ten_crop, train_transform
 
 BNINCEPTION_10CH = 10_292_192  # backbone only; the 3-channel one is 10,270,240 (TSN's ImageNet model minus fc)
 

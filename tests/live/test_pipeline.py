@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from live_clips import CLASSES, DOWN, FLOW_SIZE, RIGHT, STILL, HorizontalMotion, render, write_video
+
 from miburi.flow.methods import load_method
 from miburi.live.decisions import DecisionConfig, Spotter
 from miburi.live.pipeline import Pipeline, motion_energy

@@ -6,8 +6,8 @@ import threading
 import time
 
 import pytest
-
 from live_clips import CLASSES, FLOW_SIZE, RIGHT, HorizontalMotion, render, write_video
+
 from miburi.cli.main import main
 from miburi.live.recognizer import save_window_model
 

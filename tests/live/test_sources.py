@@ -8,8 +8,8 @@ import time
 import cv2
 import numpy as np
 import pytest
-
 from live_clips import FPS, STILL, render, write_video
+
 from miburi.errors import MiburiError
 from miburi.flow.io import write_image
 from miburi.live.dropqueue import Closed, DropQueue

@@ -4,7 +4,6 @@ frame pair, must give the recogniser exactly what `Recognizer.predict(frames)` c
 import numpy as np
 import pytest
 import torch
-
 from live_clips import RIGHT, render
 
 tsn_rec = pytest.importorskip("miburi.gesture.tsn.recognizer")

@@ -10,8 +10,8 @@ import urllib.request
 import cv2
 import numpy as np
 import pytest
-
 from live_clips import CLASSES, FLOW_SIZE, RIGHT, HorizontalMotion, render, write_video
+
 from miburi.gesture.data.video import read_video
 from miburi.live.recognizer import save_window_model
 from miburi.live.ros1 import free_port

@@ -81,10 +81,9 @@ def _configs(text: str) -> list[tuple[str, str]]:
 
 
 def build_config(args):
+    from miburi.bench.sections import BenchConfig
     from miburi.cli.flow import parse_size
     from miburi.flow.classical import list_classical
-
-    from miburi.bench.sections import BenchConfig
 
     over: dict = {}
     widths = [float(w) for w in args.widths.split(",") if w.strip()] if args.widths else [1.0]

@@ -11,8 +11,8 @@ pooled grid (a 4 px motion at 320 is 1 px at 80).
 from __future__ import annotations
 
 import torch
-from torch import nn
 import torch.nn.functional as F
+from torch import nn
 
 
 def pool_flow(flow: torch.Tensor, factor: int) -> torch.Tensor:

@@ -24,8 +24,16 @@ import numpy as np
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.data.video import iter_frames, probe_video
 from miburi.gesture.layout import (
-    ANNOTATIONS, VIDEO_EXTS, Annotation, ClipId, check_gesture, read_annotations, scan_videos,
-    video_path, write_annotations, write_tsn_lists,
+    ANNOTATIONS,
+    VIDEO_EXTS,
+    Annotation,
+    ClipId,
+    check_gesture,
+    read_annotations,
+    scan_videos,
+    video_path,
+    write_annotations,
+    write_tsn_lists,
 )
 from miburi.utils.atomic import atomic_path
 

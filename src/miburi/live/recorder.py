@@ -19,7 +19,6 @@ from miburi.errors import MiburiError
 
 from .view import ViewState, render
 
-
 QUEUE = 256  # frames waiting to be rendered (~1 MB each at 640x480)
 
 

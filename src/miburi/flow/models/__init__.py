@@ -6,9 +6,8 @@ padded frame, "padding": (left, right, top, bottom)}``.
 """
 
 from . import flownet as _flownet  # noqa: F401  (registers the 17 networks)
-from .registry import ModelInfo, create_model, list_models, model_info
-
 from . import flownetc as _flownetc  # noqa: F401  (related-work baselines of Table III)
 from . import spynet as _spynet  # noqa: F401
+from .registry import ModelInfo, create_model, list_models, model_info
 
 __all__ = ["ModelInfo", "create_model", "list_models", "model_info"]

@@ -14,8 +14,16 @@ from pathlib import Path
 
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.layout import (
-    ANNOTATIONS, CLASSES, GESTURES, NEGATIVE, TEST_REPS, ClipId, check_gesture, read_annotations,
-    scan_videos, split_of,
+    ANNOTATIONS,
+    CLASSES,
+    GESTURES,
+    NEGATIVE,
+    TEST_REPS,
+    ClipId,
+    check_gesture,
+    read_annotations,
+    scan_videos,
+    split_of,
 )
 
 from .base import GestureDataset, VideoItem, require_dir

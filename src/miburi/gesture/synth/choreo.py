@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-
 def _amp_applies(key: str) -> bool:
     """Weights, knee foreshortening and walking positions are not scaled by a user's amplitude."""
     return key not in ("tl", "px", "fl.x", "fr.x") and not key.endswith((".hw", ".e"))

@@ -15,8 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from miburi.errors import MiburiError
-from miburi.gesture.layout import (GESTURES, NEGATIVE, Annotation, check_gesture, video_path,
-                                   write_annotations, write_tsn_lists)
+from miburi.gesture.layout import GESTURES, NEGATIVE, Annotation, check_gesture, video_path, write_annotations, write_tsn_lists
 from miburi.gesture.synth.clip import VERSION, ClipScene, ClipSpec
 from miburi.gesture.synth.gt import gt_path, save_gt
 from miburi.gesture.synth.video import VideoWriter, pick_codec

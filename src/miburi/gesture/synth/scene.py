@@ -15,8 +15,7 @@ from miburi.gesture.synth.gestures import Act, walk
 from miburi.gesture.synth.people import sample_person
 from miburi.gesture.synth.render import Layer
 from miburi.gesture.synth.sprite import Builder
-from miburi.gesture.synth.textures import (checks, fabric, random_color, smooth_noise, stripes,
-                                           vertical_gradient)
+from miburi.gesture.synth.textures import checks, fabric, random_color, smooth_noise, stripes, vertical_gradient
 
 PASSERBY_LABEL0 = 21
 OBJECT_LABEL0 = 40

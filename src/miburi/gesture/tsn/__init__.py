@@ -2,7 +2,7 @@
 
 from .bninception import BNInception
 from .model import BACKBONES, DEFAULT_INPUT, TSN, create_backbone
-from .sampling import snippet_fields, eval_offsets, train_offsets
+from .sampling import eval_offsets, snippet_fields, train_offsets
 from .small import SmallFlowNet
 from .transforms import center_crop, flip, normalize, ten_crop, test_transform, train_transform
 

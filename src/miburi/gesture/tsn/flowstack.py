@@ -9,7 +9,7 @@ import torch
 from miburi.errors import DataError
 from miburi.flow.frames import frames_tensor, pair_flow
 
-from .sampling import snippet_fields, eval_offsets
+from .sampling import eval_offsets, snippet_fields
 
 __all__ = ["compute_flow", "eval_stacks", "frames_tensor", "stack_fields"]
 

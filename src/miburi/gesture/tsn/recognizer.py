@@ -17,8 +17,8 @@ import torch
 from miburi.errors import DataError, MiburiError
 
 from .flowstack import eval_stacks
-from .modeldir import load_flow, load_tsn, read_card
 from .model import TSN
+from .modeldir import load_flow, load_tsn, read_card
 from .sampling import TEST_SNIPPETS
 from .transforms import test_transform
 
