@@ -113,6 +113,32 @@ def test_resume_with_another_model_is_a_clear_error(trained, capsys):
     assert "pass --resume" in capsys.readouterr().err
 
 
+def test_init_fine_tunes_from_weights_whose_card_names_the_network(trained, chairs, tmp_path, capsys):
+    from miburi.flow.models import create_model
+
+    out, _ = trained
+    init = str(out / "model.safetensors")
+    tune = tmp_path / "tune"
+    args = ["flow", "train", "--init", init, "--dataset", f"chairs:{chairs}:train", "--steps", "2", "--lr", "1e-9",
+            "--batch", "4", "--crop", "64x96", "--augment", "none", "--workers", "0", "--quiet", "--out"]
+    assert main([*args, str(tune)]) == 0  # no --model / --width: the card of the weights names them
+    card = json.loads((tune / "model.json").read_text())
+    assert (card["model"], card["width"], card["init"], card["steps"]) == ("flownets", 0.25, init, 2)
+    torch.manual_seed(0)
+    scratch = fixed_batch_loss(create_model("flownets", width=0.25), chairs)
+    start = fixed_batch_loss(load_method(weights=init), chairs)
+    tuned = fixed_batch_loss(load_method(weights=str(tune / "model.safetensors")), chairs)
+    assert tuned == pytest.approx(start, rel=1e-3) and tuned < 0.7 * scratch  # began at the init, not at random
+
+    capsys.readouterr()
+    assert main([*args, str(tmp_path / "other"), "--model", "flownext32"]) == 2
+    assert "--init weights are for 'flownets', not 'flownext32'" in capsys.readouterr().err
+    assert main([*args, str(tmp_path / "wide"), "--width", "0.5"]) == 2
+    assert "--init weights are for width 0.25, not 0.5" in capsys.readouterr().err
+    assert main(["flow", "train", "--init", str(tmp_path / "none.safetensors"), "--out", str(tmp_path / "n")]) == 2
+    assert "none.safetensors: --init weights not found" in capsys.readouterr().err
+
+
 def test_kill_minus_nine_then_resume_continues_at_the_checkpoint_step(chairs, tmp_path):
     out = tmp_path / "killed"
     argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",

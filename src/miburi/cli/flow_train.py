@@ -28,6 +28,8 @@ def _devices(text: str):
 _TRAIN_FLAGS = [
     ("--model", "model", dict(help="network to train (see `miburi flow models`)")),
     ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
+    ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
+                                                          "gestures:); their card sets --model and --width")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),
     ("--val-limit", "val_limit", dict(type=_positive_int, help="validate on the first N pairs only")),
@@ -94,6 +96,8 @@ def cmd_train(args) -> int:
 
         torch.set_num_threads(args.threads)
     explicit = {dest for _, dest, _ in _TRAIN_FLAGS if getattr(args, dest) is not None}
+    if args.init and not args.resume:
+        _model_of_init(args, explicit)
     if not args.resume:
         missing = [f"--{d}" for d in ("model", "dataset") if d not in explicit]
         if missing:
@@ -113,6 +117,21 @@ def cmd_train(args) -> int:
         epe = f", validation EPE {card['epe']:.3f}" if card.get("epe") is not None else ""
         print(f"{args.out}/model.safetensors: {card['model']} width {card['width']:g}, {card['steps']} steps{epe}")
     return 0
+
+
+def _model_of_init(args, explicit: set[str]) -> None:
+    """--init without --model/--width: the weights' card names them."""
+    from pathlib import Path
+
+    from miburi.flow.weights import read_card
+
+    if not Path(args.init).is_file():
+        raise MiburiError(f"{args.init}: --init weights not found")
+    card = read_card(args.init)
+    for dest in ("model", "width"):
+        if dest not in explicit and card.get(dest) is not None:
+            setattr(args, dest, card[dest])
+            explicit.add(dest)
 
 
 def cmd_export(args) -> int:

@@ -11,7 +11,8 @@ from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve
 from miburi.utils.cores import usable_cores
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "dataset", "batch", "crop", "lr", "weight_decay", "schedule", "augment", "seed")
+FIXED_ON_RESUME = ("model", "width", "dataset", "init", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+                   "seed")
 
 
 @dataclass
@@ -20,6 +21,7 @@ class TrainConfig:
     dataset: str
     out: str
     width: float = 1.0
+    init: str | None = None  # weights to start from (fine-tuning); None: random, seeded
     val: str | None = None
     val_limit: int | None = None
     steps: int | None = None  # None: the schedule's own length (scaled: 2000)

@@ -40,7 +40,7 @@ def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_data
     cfg = ckpt.get("config", {})
     crop = cfg.get("crop") or [None, None]
     return {
-        "model": ckpt["model"], "width": float(ckpt["width"]), "dataset": cfg.get("dataset"),
+        "model": ckpt["model"], "width": float(ckpt["width"]), "dataset": cfg.get("dataset"), "init": cfg.get("init"),
         "steps": int(ckpt["step"]), "epe": epe, "epe_dataset": epe_dataset,
         "crop": f"{crop[0]}x{crop[1]}", "batch": cfg.get("batch"), "lr": cfg.get("lr"),
         "schedule": cfg.get("schedule"), "augment": cfg.get("augment"), "seed": cfg.get("seed"),

@@ -114,6 +114,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
                              weight_decay=cfg.weight_decay)
     if not ckpt and (out / "log.jsonl").exists():
         (out / "log.jsonl").unlink()  # a run killed before its first checkpoint starts over
+    if cfg.init and not ckpt:
+        start_from(module.model, cfg)
     if ckpt:
         module.model.load_state_dict(ckpt["state_dict"])
         module.optimizer_state = ckpt["optimizer"]
@@ -123,7 +125,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
                           start=start, stop=stop, workers=cfg.workers)
     bf16 = precision.startswith("bf16")
     monitor = TrainMonitor(cfg, val_set=val_set, stop=stop, prior=ckpt or {}, bf16=bf16)
-    print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}, {count_params(module.model) / 1e6:.2f}M params) "
+    print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}, {count_params(module.model) / 1e6:.2f}M params"
+          f"{f', from {cfg.init}' if cfg.init and not ckpt else ''}) "
           f"on {cfg.dataset} ({len(train_set)} pairs): steps {start}..{stop}"
           f"{f' of {schedule.steps}' if stop < schedule.steps else ''} ({cfg.schedule}, lr {cfg.lr:g}, "
           f"halved at {list(schedule.milestones)}), batch {cfg.batch}, crop {cfg.crop[0]}x{cfg.crop[1]}, "
@@ -158,6 +161,18 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     if monitor.skipped:
         print(f"miburi: warning: {monitor.skipped} unreadable samples were skipped", file=sys.stderr)
     return card
+
+
+def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
+    """Load `cfg.init` (fine-tuning): the weights' card must name this run's network and width."""
+    from miburi.flow.weights import load_into, read_card
+
+    card = read_card(cfg.init)  # {} when the weights have no card: then the state dict's keys decide
+    if card.get("model") and card["model"] != cfg.model:
+        raise MiburiError(f"{cfg.init}: --init weights are for {card['model']!r}, not {cfg.model!r}")
+    if card.get("width") is not None and float(card["width"]) != float(cfg.width):
+        raise MiburiError(f"{cfg.init}: --init weights are for width {card['width']:g}, not {cfg.width:g}")
+    load_into(model, cfg.init)
 
 
 def _card(out: Path) -> dict:
