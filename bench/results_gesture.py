@@ -6,6 +6,7 @@ Every stage resumes (flow caches skip finished clips, TSN runs continue their ch
 evaluations are cached), so an interrupted run picks up where it stopped. Rows whose inputs are
 missing (e.g. a flow network not trained yet) are listed as not run, never invented. Usage:
     nice -n 10 .venv/bin/python bench/results_gesture.py [--rows dis-medium,flownets,...] [--threads 1] [--workers 2]
+    .venv/bin/python bench/results_gesture.py --retime 6 --threads 1   # every finished row's timing, one sitting
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import json
 import math
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -73,6 +75,10 @@ def parse_args(argv=None):
                         "(with --threads 1, one per core)")
     p.add_argument("--no-flow-epe", dest="flow_epe", action="store_false",
                    help="skip each row's flow EPE on the unseen clips (TV-L1's takes ~30 min here)")
+    p.add_argument("--retime", type=int, default=0, metavar="K",
+                   help="only time the finished rows again (builds nothing), one after another, on every K-th unseen "
+                        "video (6: 22 videos, two per class): rows timed in their own runs met different loads; rows "
+                        "without a model here keep their own timing")
     p.add_argument("--report-only", action="store_true", help="only rewrite the docs from cached results")
     return p.parse_args(argv)
 
@@ -217,6 +223,58 @@ def idt_row(a, runs: Path) -> dict:
     return {"row": "idt", "model": str(out), "test": pick(metrics(r)), "unseen": pick(metrics(u))}
 
 
+def model_of(r: dict) -> Path | None:
+    """The row's trained model on this machine (a TSN model folder, iDT's run), or None."""
+    m = REPO / (r.get("model") or "").split(" (")[0]  # "models/gesture (the shipped model: ...)"
+    ok = (m / "model" if r["row"] == "idt" else m / "card.json").exists()
+    return m if r.get("model") and ok else None
+
+
+def retime(rows: list[dict], a, runs: Path, records: Path) -> list[dict]:
+    """Seconds per video of every row with a model here, in one sitting under one load, on a
+    spread subset of the unseen videos; each record keeps it beside its own run's timing."""
+    out, stamp = [], {"date": dt.date.today().isoformat(), "machine": this_machine()}
+    spec = f"miburi:{a.unseen}:all"
+    for r in rows:
+        model = model_of(r)
+        if model is None:
+            out.append(r)
+            continue
+        js = runs / "retime" / f"{r['row']}.json"
+        for stale in (js, Path(f"{js}.partial.jsonl")):  # a resumed timing would mix two sittings
+            stale.unlink(missing_ok=True)
+        if r["row"] == "idt":
+            feats = runs / "retime" / "idt"
+            shutil.rmtree(feats, ignore_errors=True)  # cached features would skip the extraction being timed
+            miburi("gesture", "idt", "--model", str(model), "--test", spec, "--every", str(a.retime), "--out", str(feats),
+                   "--json", str(js), "--quiet", log=runs / "retime.log")
+        else:
+            miburi("gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--every", str(a.retime),
+                   "--json", str(js), "--quiet", log=runs / "retime.log")
+        res = json.loads(js.read_text())
+        r = {**r, "retimed": {"seconds_per_video": res["seconds_per_video"], "videos": res["videos"], "every": a.retime,
+                              "breakdown": res.get("seconds_breakdown") or res.get("seconds"), **stamp}}
+        add_to_record(r, records)
+        out.append(r)
+        print(f"{r['row']}: {r['retimed']['seconds_per_video']:.2f} s per video (retimed)", flush=True)
+    return out
+
+
+def sitting(rows: list[dict]) -> tuple[str, str] | None:
+    """(date, machine) of the latest common retiming, or None when no row was retimed."""
+    stamps = sorted({(x["retimed"]["date"], x["retimed"]["machine"]) for x in rows if x.get("retimed")})
+    return stamps[-1] if stamps else None
+
+
+def seconds(r: dict, common: tuple[str, str] | None) -> tuple[float | None, bool]:
+    """(the table's seconds per video, whether from the common sitting): rows it did not reach
+    (no model on that machine) keep their own run's timing."""
+    t = r.get("retimed")
+    if common and t and (t["date"], t["machine"]) == common:
+        return t["seconds_per_video"], True
+    return r["test"]["seconds_per_video"], False
+
+
 def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
     """`miburi flow eval` arguments for the flow a row's TSN reads: its model folder's own flow
     network (end-to-end rows fine-tuned it), else the method with the study's weights."""
@@ -292,14 +350,16 @@ def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
     w = csv.writer(buf)
     w.writerow(["method", "test_accuracy", "unseen_accuracy", "seconds_per_video", "flow_epe_person", "flow_epe",
                 "paper_accuracy", "paper_seconds"])
+    common = sitting(rows)
     for r in rows:
         pa, ps = PAPER.get(r["row"], (None, None))
         paper = "–" if pa is None else f"{pa:.1f}" + (f" / {ps:.1f}" if ps else "")
-        sec = r["test"]["seconds_per_video"]
+        sec, same = seconds(r, common)
+        mark = "" if same or common is None or sec is None else " †"
         fq = r.get("flow_epe") or {}
         epe = f"{fq['epe_person']:.2f} / {fq['epe']:.2f}" if fq.get("epe_person") is not None else "–"
         lines.append(f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} "
-                     f"| {'–' if sec is None else f'{sec:.2f}'} | {epe} | {paper} |")
+                     f"| {'–' if sec is None else f'{sec:.2f}{mark}'} | {epe} | {paper} |")
         w.writerow([LABEL[r["row"]], r["test"]["accuracy"], r["unseen"]["accuracy"], sec, fq.get("epe_person"), fq.get("epe"),
                     pa, ps])
     for m in missing:
@@ -365,7 +425,8 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
     """The paper's Table IV findings, each checked against this run (never asserted). `stuck`:
     networks (-> their Chairs EPE) still on the no-motion plateau; a finding on them is not testable."""
     acc = {r["row"]: 100 * r["unseen"]["accuracy"] for r in rows}
-    sec = {r["row"]: r["test"]["seconds_per_video"] for r in rows}
+    common = sitting(rows)
+    sec = {r["row"]: seconds(r, common)[0] for r in rows}
     by_row = {r["row"]: r for r in rows}
     stuck = stuck or {}
     zero = flow_epe("zero")
@@ -449,8 +510,9 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9.5, 4.6))
-    pts = [(r["row"], r["test"]["seconds_per_video"], 100 * r["unseen"]["accuracy"]) for r in rows
-           if r["test"]["seconds_per_video"] is not None]
+    common = sitting(rows)
+    pts = [(r["row"], seconds(r, common)[0], 100 * r["unseen"]["accuracy"]) for r in rows
+           if seconds(r, common)[0] is not None]
     markers, colors = "osD^vP*Xh<>p", plt.get_cmap("tab20").colors
     for k, (row, sec, acc) in enumerate(pts):  # a legend, not labels: a dozen rows crowd the low corner
         ax.scatter(sec, acc, s=55, marker=markers[k % len(markers)], color=colors[k % len(colors)],
@@ -487,6 +549,16 @@ def measured_on(rows: list[dict]) -> str:
     return "; ".join(f"{where} ({', '.join(names)})" for where, names in seen.items()) or "-"
 
 
+def timing_note(rows: list[dict]) -> str:
+    common = sitting(rows)
+    if common is None:
+        return ", each timed during its row's run (loads differed: the other core idle, busy, or running the tests)"
+    n = {x["retimed"]["videos"] for x in rows if seconds(x, common)[1]}
+    return (f", all timed in one sitting (`--retime`, {common[1]}, {common[0]}; {'/'.join(map(str, sorted(n)))} unseen "
+            "videos, every class; one thread, the other core busy with another job); † timed during its own run "
+            "instead (no model on that machine)")
+
+
 def epochs_of(rows: list[dict], suffix: str, default: float) -> str:
     """The epochs the rows with this suffix were trained for, as recorded (a later run's flags may differ)."""
     seen = sorted({float(r["epochs"]) for r in rows if r["row"].endswith(suffix) and r.get("epochs") is not None})
@@ -515,7 +587,7 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float, zero: di
         "there, ~6.8 h of one core for the two sets; cheaper settings are no stand-in: 4 scales/2 warps or eps 0.05 "
         "give 3.5-4.5 px EPE on Chairs-synth against the default's 2.79, worse than DIS-fast's 3.20); "
         f"iDT at {a.idt_size}, GMM K={a.idt_gmm}. "
-        "Seconds per video: decoded frames to class, flow included, 1 process on this CPU. "
+        "Seconds per video: decoded frames to class, flow included, 1 process on this CPU" + timing_note(rows) + ". "
         f"Flow EPE: `miburi flow eval` of the flow the row's TSN reads on `gestures:{a.unseen}:all` (every 10th frame "
         "pair at 320x240 against the generator's exact flow), on the gesturing person / over the whole frame"
         + (f"; a flow of zeros scores {zero['epe_person']:.2f} / {zero['epe']:.2f}" if zero else "") + ".", "",
@@ -572,16 +644,18 @@ def main(argv=None) -> int:
         if row not in LABEL:
             raise SystemExit(f"unknown row {row!r}; known: {', '.join(LABEL)}")
         result = load_row(row, records, runs, use_cache=row not in rerun)
-        if result is None and not a.report_only:
+        if result is None and not a.report_only and not a.retime:
             result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
             if result is not None:
                 result = save_row(result, a, records)
-        if result is not None and "flow_epe" not in result and not a.report_only and a.flow_epe:
+        if result is not None and "flow_epe" not in result and not a.report_only and not a.retime and a.flow_epe:
             if (fq := flow_quality(row, a, runs)) is not None:
                 result = {**result, "flow_epe": fq}
                 add_to_record(result, records)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
+    if a.retime and not a.report_only:
+        rows = retime(rows, a, runs, records)
     write_docs(rows, missing, a, time.time() - t0, zero_flow_quality(a, runs, records))
     return 0
 

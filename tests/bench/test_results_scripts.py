@@ -269,3 +269,41 @@ def test_a_network_still_predicting_no_motion_makes_its_findings_not_testable(ge
            "AttFlowNeXt32 6.25" in out
     assert "midway helps: TSN/MidFlowNeXt32 beats TSN/FlowNeXt32 (paper 96.9 vs 92.1): here 40.0 vs 30.0 % on unseen " \
            "people -> **holds**" in out
+
+
+def test_retime_times_every_row_with_a_model_in_one_sitting_and_marks_the_rest(gesture, tmp_path, monkeypatch):
+    calls = []
+
+    def run(cmds, log):
+        for c in cmds:
+            calls.append(c)
+            Path(c[c.index("--json") + 1]).write_text(json.dumps({"seconds_per_video": 2.5, "videos": 22,
+                                                                   "seconds_breakdown": {"flow": 2.0, "tsn": 0.5}}))
+
+    monkeypatch.setattr(gesture, "miburi_side_by_side", run)
+    monkeypatch.setattr(gesture, "REPO", tmp_path)
+    (tmp_path / "tsn" / "a").mkdir(parents=True)
+    (tmp_path / "tsn" / "a" / "card.json").write_text("{}")
+    (tmp_path / "idt" / "model").mkdir(parents=True)
+    (tmp_path / "retime").mkdir()
+    (tmp_path / "retime" / "flownets.json.partial.jsonl").write_text("{}\n")  # an older sitting's journal
+    records = tmp_path / "records"
+    records.mkdir()
+
+    def row(name, model, sec):
+        return {"row": name, "model": model, "test": {"accuracy": 0.5, "seconds_per_video": sec},
+                "unseen": {"accuracy": 0.5}}
+
+    rows = [row("flownets", str(tmp_path / "tsn" / "a"), 9.0), row("idt", "idt", 7.0), row("dis-fast", "tsn/gone", 1.0)]
+    a = gesture.parse_args(["--retime", "6"])
+    out = gesture.retime(rows, a, tmp_path, records)
+    eval_cmd, idt_cmd = calls
+    assert eval_cmd[:2] == ["gesture", "eval"] and eval_cmd[eval_cmd.index("--every") + 1] == "6"
+    assert eval_cmd[eval_cmd.index("--dataset") + 1] == f"miburi:{a.unseen}:all"
+    assert idt_cmd[:2] == ["gesture", "idt"] and idt_cmd[idt_cmd.index("--model") + 1] == str(tmp_path / "idt")
+    assert not (tmp_path / "retime" / "flownets.json.partial.jsonl").exists()  # no resuming into another sitting
+    assert [r.get("retimed", {}).get("seconds_per_video") for r in out] == [2.5, 2.5, None]
+    assert json.loads((records / "flownets.json").read_text())["retimed"]["videos"] == 22
+    md, _ = gesture.table(out, [])
+    assert "| TSN / FlowNetS | 50.0 | 50.0 | 2.50 |" in md and "| TSN / DIS-fast | 50.0 | 50.0 | 1.00 † |" in md
+    assert "one sitting" in gesture.timing_note(out) and "row's run" in gesture.timing_note(rows)

@@ -100,6 +100,19 @@ def test_miburi_protocol_split(tmp_path, annotate):
     assert len(parse_gesture_spec(f"miburi:{tmp_path}:test")) == 2
 
 
+def test_every_kth_video_spreads_over_the_classes_where_head_takes_one(tmp_path):
+    make_miburi(tmp_path, annotate=True)
+    everything = load_miburi(tmp_path)
+    spread = everything.every(4)
+    assert [i.clip_id for i in spread.items] == ["pick-bag/u01_r1", "yes/u01_r1"]
+    assert {i.clip_id.split("/")[0] for i in everything.head(2).items} == {"pick-bag"}
+    assert spread.name != everything.name and set(spread.meta) == {"pick-bag/u01_r1", "yes/u01_r1"}
+    assert everything.every(None) is everything and everything.every(1) is everything
+    assert [i.clip_id for i in everything.every(4).head(1).items] == ["pick-bag/u01_r1"]
+    with pytest.raises(ValueError):
+        everything.every(0)
+
+
 def test_miburi_unknown_gesture_folder(tmp_path):
     make_miburi(tmp_path, annotate=True)
     write_clip(tmp_path / "videos/wave-hello/u01_r1.mp4", n=2)

@@ -39,6 +39,7 @@ def register(sub) -> None:
     p.add_argument("--json", metavar="F", help="also write the results JSON here")
     p.add_argument("--workers", type=int, default=1, help="parallel extraction processes (default 1)")
     p.add_argument("--limit", type=int, help="only the first N videos of each set")
+    p.add_argument("--every", type=int, metavar="K", help="every K-th video of each set (a spread subset; before --limit)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_idt)
@@ -50,6 +51,8 @@ def _check(args) -> list[str]:
             raise MiburiError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     if args.limit is not None and args.limit < 1:
         raise MiburiError(f"--limit must be >= 1, got {args.limit}")
+    if args.every is not None and args.every < 1:
+        raise MiburiError(f"--every must be >= 1, got {args.every}")
     kinds = [k.strip() for k in args.descriptors.split(",") if k.strip()]
     bad = [k for k in kinds if k not in KINDS]
     if bad or not kinds or len(set(kinds)) != len(kinds):
@@ -81,7 +84,7 @@ def cmd_idt(args) -> int:
     else:
         size = parse_size(args.size or "320x240")
         params = IDTParams(stabilize=not args.no_stabilize)
-        trainset = parse_gesture_spec(args.train).head(args.limit)
+        trainset = parse_gesture_spec(args.train).every(args.every).head(args.limit)
         cache = FeatureCache(out / "features", size=size, params=params)
         t0 = time.perf_counter()
         ensure_features(trainset, cache, workers=args.workers, progress=progress)
@@ -98,7 +101,7 @@ def cmd_idt(args) -> int:
         print(f"{video}\t{name}\t{float(scores.max()):+.3f}\t{seconds:.2f} s")
     if not args.test:
         return 0
-    testset = parse_gesture_spec(args.test).head(args.limit)
+    testset = parse_gesture_spec(args.test).every(args.every).head(args.limit)
     cache = FeatureCache(out / "features", size=tuple(model.size), params=model.params)
     ensure_features(testset, cache, workers=args.workers, progress=progress)
     res = evaluate(model, testset, cache, progress=progress)

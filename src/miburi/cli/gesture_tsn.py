@@ -86,6 +86,8 @@ def register(sub) -> None:
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
     p.add_argument("--snippets", type=_positive_int, default=25, help="snippets per video (default 25, TSN's)")
     p.add_argument("--limit", type=_positive_int, help="only the first N videos")
+    p.add_argument("--every", type=_positive_int, metavar="K",
+                   help="every K-th video (a spread subset: every class and person; before --limit)")
     p.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -133,7 +135,7 @@ def cmd_eval(args) -> int:
             raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
     rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
                               precision=args.precision)
-    dataset = parse_gesture_spec(args.dataset).head(args.limit)
+    dataset = parse_gesture_spec(args.dataset).every(args.every).head(args.limit)
     journal = open_journal(args.json, rec, dataset, args.checkpoint) if args.json else None
     if journal is not None and journal.done:
         print(f"{journal.path}: resuming, {len(journal.done)} of {len(dataset.items)} videos done", file=sys.stderr)

@@ -38,6 +38,17 @@ class GestureDataset:
     def __repr__(self) -> str:
         return f"GestureDataset({self.name!r}, {len(self.classes)} classes, {len(self.items)} videos)"
 
+    def every(self, k: int | None) -> "GestureDataset":
+        """Every k-th video (all when None or 1): a spread subset, every class and person in it,
+        where `head` would take one class's clips."""
+        if k is None or int(k) == 1:
+            return self
+        if int(k) < 1:
+            raise ValueError(f"every: k must be >= 1, got {k}")
+        items = self.items[:: int(k)]
+        meta = {i.clip_id: self.meta[i.clip_id] for i in items if i.clip_id in self.meta}
+        return GestureDataset(f"{self.name} (every {int(k)}th)", self.classes, items, meta)
+
     def head(self, limit: int | None) -> "GestureDataset":
         """The first `limit` videos (all when None), for quick runs."""
         if limit is None:
