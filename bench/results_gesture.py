@@ -231,14 +231,15 @@ def model_of(r: dict) -> Path | None:
 
 
 def retime(rows: list[dict], a, runs: Path, records: Path) -> list[dict]:
-    """Seconds per video of every row with a model here, in one sitting under one load, on a
-    spread subset of the unseen videos; each record keeps it beside its own run's timing."""
+    """Seconds per video of every row with a model here, in one sitting (a day on one machine)
+    under one load, on a spread subset of the unseen videos; each record keeps it beside its own
+    run's timing."""
     out, stamp = [], {"date": dt.date.today().isoformat(), "machine": this_machine()}
     spec = f"miburi:{a.unseen}:all"
     for r in rows:
-        model = model_of(r)
-        if model is None:
-            out.append(r)
+        model, t = model_of(r), r.get("retimed") or {}
+        if model is None or (t.get("date"), t.get("machine")) == (stamp["date"], stamp["machine"]):
+            out.append(r)  # no model here, or timed in this sitting already (a killed retime resumes)
             continue
         js = runs / "retime" / f"{r['row']}.json"
         for stale in (js, Path(f"{js}.partial.jsonl")):  # a resumed timing would mix two sittings
@@ -494,7 +495,8 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
 def backbone_costs(small: dict, big: dict) -> str:
     """' (TSN alone 0.15 vs 0.60 s; training 80 epochs 18 min vs 40 epochs 55 min)', from what the records hold."""
     parts = []
-    tsn = [(r["test"].get("breakdown") or {}).get("tsn") for r in (small, big)]
+    timed = "retimed" if all(r.get("retimed") for r in (small, big)) else "test"  # one sitting's, when both have it
+    tsn = [(r[timed].get("breakdown") or {}).get("tsn") for r in (small, big)]
     if all(tsn):
         parts.append(f"TSN alone {tsn[0]:.2f} vs {tsn[1]:.2f} s")
     if all(r.get("train_seconds") for r in (small, big)):

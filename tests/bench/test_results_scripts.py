@@ -307,3 +307,5 @@ def test_retime_times_every_row_with_a_model_in_one_sitting_and_marks_the_rest(g
     md, _ = gesture.table(out, [])
     assert "| TSN / FlowNetS | 50.0 | 50.0 | 2.50 |" in md and "| TSN / DIS-fast | 50.0 | 50.0 | 1.00 † |" in md
     assert "one sitting" in gesture.timing_note(out) and "row's run" in gesture.timing_note(rows)
+    calls.clear()
+    assert gesture.retime(out, a, tmp_path, records) == out and calls == []  # this sitting's rows are not timed twice
