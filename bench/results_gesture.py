@@ -42,8 +42,10 @@ PAPER.update({f"{n}{E2E}": PAPER[n] for n in NETWORKS if n in PAPER})  # the pap
 BNI = "-bninception"  # suffix: the paper's backbone over a fixed-flow row's cache, the small backbone's other point
 LABEL.update({f"{n}{BNI}": LABEL[n].replace("TSN", "TSN (BN-Inception)", 1)
               for n in ("dis-medium", "dis-fast", "tvl1", *NETWORKS)})
+FT = "-ft"  # suffix: the study's network fine-tuned on the training people's gesture motion, then a fixed-flow row
+LABEL.update({f"{n}{FT}": f"{LABEL[n]}, flow fine-tuned on gestures" for n in NETWORKS})
 DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
-                f"flownext32{BNI}"]
+                f"flownext32{BNI}", f"flownext32{FT}"]
 
 
 def parse_args(argv=None):
@@ -67,6 +69,8 @@ def parse_args(argv=None):
                    help="end-to-end fine-tuning of a fixed-flow row's model (5: what the table's rows ran, ~1 h each here)")
     p.add_argument("--bni-epochs", type=float, default=40,
                    help="epochs of a BN-Inception row (40: what the table's row ran, ~1 h here; --epochs' 80 is ~2 h)")
+    p.add_argument("--ft-steps", type=int, default=2000, help="steps of a -ft row's flow fine-tuning on gestures:")
+    p.add_argument("--ft-lr", type=float, default=1e-4, help="its learning rate (halved at 1/2, 2/3, 5/6)")
     p.add_argument("--idt-size", default="160x120")
     p.add_argument("--idt-gmm", type=int, default=64)
     p.add_argument("--threads", type=int, help="torch threads for every stage (default: all cores)")
@@ -113,10 +117,33 @@ def study_weights(net: str, a) -> Path | None:
     return None
 
 
-def flow_args(row: str, a) -> list[str] | None:
+def gesture_flow(net: str, a, runs: Path) -> Path | None:
+    """The study's `net` fine-tuned (`flow train --init`) on the training split's frame pairs and
+    exact flow: the flow EPE column has every learned network worse than no flow on the person,
+    and flow trained for the domain is the cure it points to. Validated on rep 4 of the same
+    people (never on the unseen ones); resumes."""
+    init = study_weights(net, a)
+    if init is None:
+        return None
+    out = runs / "flow_ft" / net
+    if not (out / "model.safetensors").exists():
+        resume = ["--resume"] if (out / "last.ckpt").exists() else []
+        miburi("flow", "train", "--model", net, "--init", str(init), "--dataset", f"gestures:{a.data}:train",
+               "--val", f"gestures:{a.data}:test", "--val-limit", "200", "--val-every", "500", "--crop", "192x256",
+               "--lr", str(a.ft_lr), "--steps", str(a.ft_steps), "--out", str(out), "--quiet",
+               *(["--threads", str(a.threads)] if a.threads else []), *resume, log=runs / f"{net}{FT}.log")
+    return out / "model.safetensors"
+
+
+def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
     """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
     if row == "tvl1":
         return ["--flow", "tvl1", "--size", a.tvl1_size]
+    if row.endswith(FT):
+        weights = gesture_flow(row[: -len(FT)], a, runs)
+        if weights is None:
+            return None
+        return ["--flow", row[: -len(FT)], "--weights", str(weights), "--size", a.size, "--pool", str(a.pool)]
     if row in NETWORKS:
         weights = study_weights(row, a)
         if weights is None:
@@ -152,7 +179,7 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
     flow, backbone, epochs = row, ["--backbone", "small"], a.epochs
     if row.endswith(BNI):  # same flow cache and recipe, the paper's backbone at the small one's 112 px crops
         flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs
-    fa = flow_args(flow, a)
+    fa = flow_args(flow, a, runs)
     if fa is None:
         return None
     cache, model = runs / "cache" / flow, runs / "tsn" / row
@@ -287,7 +314,7 @@ def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
     base = row.removesuffix(BNI)
     if base == "tvl1":  # its TSN reads TV-L1 computed at 160x120: score that field, upsampled
         return ["--model", "tvl1", "--size", a.tvl1_size]
-    if row.endswith(E2E):
+    if row.endswith(E2E) or row.endswith(FT):
         return None  # its fine-tuned flow lives only in its model folder
     if base in NETWORKS:
         weights = study_weights(base, a)
@@ -467,6 +494,10 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
     for n in NETWORKS:
         if n in acc and f"{n}{E2E}" in acc:
             pair(f"end-to-end training helps {LABEL[n]}", f"{n}{E2E}", n, "the paper trains end to end")
+    for n in NETWORKS:
+        if n in acc and f"{n}{FT}" in acc:
+            pair(f"flow fine-tuned on the training people's gestures helps {LABEL[n]} (not in the paper)", f"{n}{FT}", n,
+                 "the flow EPE column's cure")
     for big in [r for r in acc if r.endswith(BNI) and r[: -len(BNI)] in acc]:
         small = big[: -len(BNI)]
         out.append(f"- our CPU backbone choice, small vs BN-Inception (the paper's) over the same {LABEL[small][6:]} flow: "

@@ -309,3 +309,21 @@ def test_retime_times_every_row_with_a_model_in_one_sitting_and_marks_the_rest(g
     assert "one sitting" in gesture.timing_note(out) and "row's run" in gesture.timing_note(rows)
     calls.clear()
     assert gesture.retime(out, a, tmp_path, records) == out and calls == []  # this sitting's rows are not timed twice
+
+
+def test_a_ft_row_fine_tunes_the_study_network_on_gestures_then_builds_a_fixed_flow_row(gesture, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(gesture, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    a = gesture.parse_args(["--ft-steps", "300", "--flow-runs", str(tmp_path / "gone")])
+    gesture.tsn_row("flownext32-ft", a, tmp_path)
+    tune, extract, train = calls
+    assert tune[:2] == ["flow", "train"] and tune[tune.index("--init") + 1].endswith("flownext32.safetensors")
+    assert tune[tune.index("--dataset") + 1] == f"gestures:{a.data}:train" and tune[tune.index("--steps") + 1] == "300"
+    assert tune[tune.index("--val") + 1] == f"gestures:{a.data}:test"  # the unseen people stay unseen
+    weights = str(tmp_path / "flow_ft" / "flownext32" / "model.safetensors")
+    assert extract[extract.index("--weights") + 1] == weights and extract[extract.index("--flow") + 1] == "flownext32"
+    assert extract[extract.index("--out") + 1] == str(tmp_path / "cache" / "flownext32-ft")
+    assert train[train.index("--flow-weights") + 1] == weights
+    assert gesture.flow_eval_args("flownext32-ft", a, tmp_path) is None  # until its model folder holds its flow
+    assert gesture.LABEL["flownext32-ft"] == "TSN / FlowNeXt32, flow fine-tuned on gestures"
