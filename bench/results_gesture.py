@@ -167,7 +167,8 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
         miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", base, "--flow-weights", str(weights),
                "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
                "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
-               "--epochs", str(a.e2e_epochs), "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+               "--epochs", str(a.e2e_epochs), "--ckpt-every", "20",  # steps of 10-20 s: a kill loses minutes, not half an hour
+               "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
     scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
     return {"row": row, "model": str(model), "backbone": "small", "epochs": a.e2e_epochs, "build_s": time.time() - t0,
             **trained(model), **scores}
