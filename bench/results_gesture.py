@@ -589,8 +589,8 @@ def timing_note(rows: list[dict]) -> str:
         return ", each timed during its row's run (loads differed: the other core idle, busy, or running the tests)"
     n = {x["retimed"]["videos"] for x in rows if seconds(x, common)[1]}
     return (f", all timed in one sitting (`--retime`, {common[1]}, {common[0]}; {'/'.join(map(str, sorted(n)))} unseen "
-            "videos, every class; one thread, the other core busy with another job); † timed during its own run "
-            "instead (no model on that machine)")
+            "videos, every class; one thread, the other core busy with another job); † its own run's timing (not in "
+            "that sitting: no model on that machine, or built after it)")
 
 
 def epochs_of(rows: list[dict], suffix: str, default: float) -> str:
