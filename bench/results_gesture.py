@@ -545,8 +545,7 @@ def plot(rows: list[dict], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(9.5, 4.6))
     common = sitting(rows)
-    pts = [(r["row"], seconds(r, common)[0], 100 * r["unseen"]["accuracy"]) for r in rows
-           if seconds(r, common)[0] is not None]
+    pts = [(r["row"], sec, 100 * r["unseen"]["accuracy"]) for r in rows if (sec := seconds(r, common)[0]) is not None]
     markers, colors = "osD^vP*Xh<>p", plt.get_cmap("tab20").colors
     for k, (row, sec, acc) in enumerate(pts):  # a legend, not labels: a dozen rows crowd the low corner
         ax.scatter(sec, acc, s=55, marker=markers[k % len(markers)], color=colors[k % len(colors)],

@@ -8,7 +8,7 @@ from miburi.errors import MiburiError
 
 from . import classical
 from .models import create_model, list_models
-from .weights import load_into, read_card
+from .weights import check_card, load_into, read_card
 
 
 def list_methods() -> list[str]:
@@ -37,13 +37,9 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
         if weights:
             raise MiburiError(f"classical method {name!r} takes no weights (got {weights})")
         return _pooled(classical.create_classical(key).eval(), pool)
-    if card.get("model") and card["model"] != key:
-        raise MiburiError(f"{weights}: weights are for {card['model']!r}, not {name!r}")
-    card_width = card.get("width")
+    check_card(card, model=name, width=width, where=weights)
     if width is None:
-        width = card_width if card_width is not None else 1.0
-    elif card_width is not None and float(card_width) != float(width):
-        raise MiburiError(f"{weights}: weights are for width {card_width}, not {width}")
+        width = card.get("width") if card.get("width") is not None else 1.0
     if key not in list_models():
         raise MiburiError(f"unknown flow method {name!r}; known: {', '.join(list_methods())}")
     model = create_model(key, width=width)

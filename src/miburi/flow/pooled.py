@@ -25,7 +25,18 @@ def pool_flow(flow: torch.Tensor, factor: int) -> torch.Tensor:
     return F.avg_pool2d(flow, factor) / factor
 
 
-class PooledFlow(nn.Module):
+class FlowWrapper(nn.Module):
+    """A flow method around another (`self.method`) that still answers for it: model_name,
+    width, card ... of the wrapped method show through."""
+
+    def __getattr__(self, name: str):
+        try:
+            return super().__getattr__(name)
+        except AttributeError:
+            return getattr(super().__getattr__("method"), name)
+
+
+class PooledFlow(FlowWrapper):
     """Any flow method (images in, dict with "flow" out) followed by `pool_flow`. Gradients pass
     through the pooling, so end-to-end training of a wrapped network still works."""
 
@@ -34,12 +45,6 @@ class PooledFlow(nn.Module):
         if int(factor) < 1:
             raise ValueError(f"pool factor must be >= 1, got {factor}")
         self.method, self.factor = method, int(factor)
-
-    def __getattr__(self, name: str):
-        try:
-            return super().__getattr__(name)
-        except AttributeError:  # model_name, width, card ... of the wrapped method
-            return getattr(super().__getattr__("method"), name)
 
     def extra_repr(self) -> str:
         return f"factor={self.factor}"

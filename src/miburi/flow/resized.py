@@ -12,8 +12,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .pooled import FlowWrapper
 
-class AtSize(nn.Module):
+
+class AtSize(FlowWrapper):
     """`method` on the images resized to `size` (W, H); its flow resized back, values rescaled."""
 
     def __init__(self, method: nn.Module, size: tuple[int, int]) -> None:
@@ -22,12 +24,6 @@ class AtSize(nn.Module):
         if w < 1 or h < 1:
             raise ValueError(f"size must be positive, got {size}")
         self.method, self.size = method, (w, h)
-
-    def __getattr__(self, name: str):
-        try:
-            return super().__getattr__(name)
-        except AttributeError:  # model_name, card ... of the wrapped method
-            return getattr(super().__getattr__("method"), name)
 
     def extra_repr(self) -> str:
         return f"size={self.size[0]}x{self.size[1]}"

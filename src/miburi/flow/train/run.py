@@ -165,13 +165,9 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
 
 def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
     """Load `cfg.init` (fine-tuning): the weights' card must name this run's network and width."""
-    from miburi.flow.weights import load_into, read_card
+    from miburi.flow.weights import check_card, load_into, read_card
 
-    card = read_card(cfg.init)  # {} when the weights have no card: then the state dict's keys decide
-    if card.get("model") and card["model"] != cfg.model:
-        raise MiburiError(f"{cfg.init}: --init weights are for {card['model']!r}, not {cfg.model!r}")
-    if card.get("width") is not None and float(card["width"]) != float(cfg.width):
-        raise MiburiError(f"{cfg.init}: --init weights are for width {card['width']:g}, not {cfg.width:g}")
+    check_card(read_card(cfg.init), model=cfg.model, width=cfg.width, where=cfg.init, what="--init weights")
     load_into(model, cfg.init)
 
 

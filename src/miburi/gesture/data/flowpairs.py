@@ -22,7 +22,8 @@ from torch.utils.data import Dataset
 from miburi.errors import DataError, MiburiError
 from miburi.flow.data.base import to_chw
 from miburi.flow.data.spec import register_kind
-from miburi.gesture.synth.gt import resize_flow
+from miburi.gesture.layout import parse_clip_id
+from miburi.gesture.synth.gt import GroundTruth, gt_path, resize_flow
 
 from .miburi import SPLITS, load_miburi
 from .video import read_video
@@ -34,9 +35,6 @@ class GesturePairs(Dataset):
     """(img1, img2, flow, valid) of every `stride`-th frame pair of a generated set's clips."""
 
     def __init__(self, root: str | Path, split: str = "test", *, stride: int = STRIDE) -> None:
-        from miburi.gesture.layout import parse_clip_id
-        from miburi.gesture.synth.gt import GroundTruth, gt_path
-
         if stride < 1:
             raise MiburiError(f"stride must be >= 1, got {stride}")
         self.root = Path(root)
@@ -66,8 +64,6 @@ class GesturePairs(Dataset):
         return self._frames[1]
 
     def _gt(self, index: int):
-        from miburi.gesture.synth.gt import GroundTruth
-
         k, t = self.samples[index]
         return GroundTruth.of(self.root, self.clips[k].clip_id), t + 1  # the ground truth counts frames from 1
 
