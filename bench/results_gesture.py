@@ -64,6 +64,9 @@ def parse_args(argv=None):
     p.add_argument("--size", default="320x240", help="frame size the flow is computed at")
     p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
+    p.add_argument("--tvl1", default="tvl1-fast", choices=["tvl1", "tvl1-fast"],
+                   help="the TV-L1 row's solver: tvl1-fast (stopping tolerance 0.03, 4.4x faster: the row fits one "
+                        "session) or tvl1 (OpenCV's defaults: ~9 h of one core for the row)")
     p.add_argument("--epochs", type=float, default=80)
     p.add_argument("--e2e-epochs", type=float, default=5,
                    help="end-to-end fine-tuning of a fixed-flow row's model (5: what the table's rows ran, ~1 h each here)")
@@ -138,7 +141,7 @@ def gesture_flow(net: str, a, runs: Path) -> Path | None:
 def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
     """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
     if row == "tvl1":
-        return ["--flow", "tvl1", "--size", a.tvl1_size]
+        return ["--flow", a.tvl1, "--size", a.tvl1_size]
     if row.endswith(FT):
         weights = gesture_flow(row[: -len(FT)], a, runs)
         if weights is None:
@@ -197,7 +200,7 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
     scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
     return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
-            **trained(model), **scores}
+            **({"flow_method": fa[1]} if flow == "tvl1" else {}), **trained(model), **scores}
 
 
 def trained(model: Path) -> dict:
@@ -314,7 +317,7 @@ def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
         return ["--weights", str(own)]  # the card beside it names the network
     base = row.removesuffix(BNI)
     if base == "tvl1":  # its TSN reads TV-L1 computed at 160x120: score that field, upsampled
-        return ["--model", "tvl1", "--size", a.tvl1_size]
+        return ["--model", a.tvl1, "--size", a.tvl1_size]
     if row.endswith(E2E) or row.endswith(FT):
         return None  # its fine-tuned flow lives only in its model folder
     if base in NETWORKS:

@@ -136,7 +136,8 @@ def test_flow_epe_on_the_gestures_is_a_column_and_a_rank_finding(gesture, tmp_pa
     (runs / "tsn" / "flownext32-e2e" / "flow.safetensors").write_bytes(b"")
     assert gesture.flow_eval_args("flownext32-e2e", a, runs) == ["--weights", str(runs / "tsn" / "flownext32-e2e" / "flow.safetensors")]
     assert gesture.flow_eval_args("dis-fast", a, runs) == ["--model", "dis-fast"] and gesture.flow_eval_args("idt", a, runs) is None
-    assert gesture.flow_eval_args("tvl1", a, runs) == ["--model", "tvl1", "--size", "160x120"]  # the size its TSN reads
+    assert gesture.flow_eval_args("tvl1", a, runs) == ["--model", "tvl1-fast", "--size", "160x120"]  # what its TSN reads
+    assert gesture.flow_eval_args("tvl1", gesture.parse_args(["--tvl1", "tvl1"]), runs)[1] == "tvl1"
 
 
 def test_flow_records_keep_the_study_when_the_runs_are_gone(flow, tmp_path):
@@ -238,7 +239,8 @@ def test_workers_shard_the_extraction_and_run_both_evaluations_at_once(gesture, 
     assert [c[c.index("--shard") + 1] for c in extract] == ["0/2", "1/2"]
     assert {c[c.index("--out") + 1] for c in extract} == {str(tmp_path / "cache" / "tvl1")}  # one cache
     assert len(train) == 1 and [c[c.index("--dataset") + 1].split(":")[-1] for c in evals] == ["test", "all"]
-    assert res["unseen"]["accuracy"] == 0.5
+    assert res["unseen"]["accuracy"] == 0.5 and res["flow_method"] == "tvl1-fast"
+    assert extract[0][extract[0].index("--flow") + 1] == "tvl1-fast"
     batches.clear()
     gesture.evaluate(tmp_path / "tsn" / "tvl1", a, tmp_path, "tvl1")  # cached: nothing reruns
     assert batches == []

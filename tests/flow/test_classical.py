@@ -14,7 +14,7 @@ from miburi.flow.warp import backward_warp
 
 H, W = 96, 128
 SHIFTS = [(2.0, -1.0), (-1.0, 1.5)]  # (u, v) per batch element, pixels
-EPE_LIMIT = {"tvl1": 0.5, "farneback": 0.5, "dis-medium": 0.5, "dis-fast": 1.0, "dis-ultrafast": 1.0}
+EPE_LIMIT = {"tvl1": 0.5, "tvl1-fast": 0.5, "farneback": 0.5, "dis-medium": 0.5, "dis-fast": 1.0, "dis-ultrafast": 1.0}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def pair():
 
 def test_registry():
     names = list_classical()
-    assert names == ["tvl1", "farneback", "dis-ultrafast", "dis-fast", "dis-medium", "zero"]
+    assert names == ["tvl1", "tvl1-fast", "farneback", "dis-ultrafast", "dis-fast", "dis-medium", "zero"]
     with pytest.raises(MiburiError) as ei:
         create_classical("raft")
     assert "raft" in str(ei.value) and all(n in str(ei.value) for n in names)

@@ -82,6 +82,16 @@ def _tvl1(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return cv2.optflow.DualTVL1OpticalFlow_create().calc(a, b, None)
 
 
+# The same solver stopping at a 3x looser tolerance: on the generated gesture clips at 160x120
+# here it is 4.4x faster (100 vs 438 ms per pair) for a 6 % higher EPE on the person (0.214 vs
+# 0.202 px over 30 test pairs), which makes a TV-L1 study of hundreds of clips fit a CPU day.
+TVL1_FAST_EPSILON = 0.03
+
+
+def _tvl1_fast(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return cv2.optflow.DualTVL1OpticalFlow_create(epsilon=TVL1_FAST_EPSILON).calc(a, b, None)
+
+
 def _farneback(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return cv2.calcOpticalFlowFarneback(a, b, None, **_FARNEBACK)
 
@@ -111,6 +121,7 @@ def _zero(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 _REGISTRY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     "tvl1": _tvl1,
+    "tvl1-fast": _tvl1_fast,
     "farneback": _farneback,
     **{name: _dis(preset) for name, preset in _DIS_PRESETS.items()},
     "zero": _zero,

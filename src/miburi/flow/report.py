@@ -23,7 +23,7 @@ from .methods import load_method
 from .models import list_models, model_info
 from .profile import count_params
 
-CLASSICAL_LABELS = {"tvl1": "TV-L1", "farneback": "Farneback", "dis-medium": "DIS-medium", "dis-fast": "DIS-fast",
+CLASSICAL_LABELS = {"tvl1": "TV-L1", "tvl1-fast": "TV-L1 (tolerance 0.03)", "farneback": "Farneback", "dis-medium": "DIS-medium", "dis-fast": "DIS-fast",
                     "dis-ultrafast": "DIS-ultrafast", "zero": "zero flow"}
 _OPTION_LABELS = {"train": "train", "test": "test", "all": "all", "clean": "clean", "final": "final"}
 
