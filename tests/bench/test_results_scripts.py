@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import types
 from pathlib import Path
 
 import pytest
@@ -23,7 +24,16 @@ def flow():
 
 @pytest.fixture(scope="module")
 def gesture():
-    return _load("results_gesture")
+    """The command and its parts (bench/table4) in one namespace; `.run` and `.timing` are the
+    modules to monkeypatch (a part looks its helpers up in its own module)."""
+    command = _load("results_gesture")  # puts bench/ on sys.path
+    import importlib
+
+    parts = {m: importlib.import_module(f"table4.{m}") for m in
+             ("catalog", "run", "records", "timing", "quality", "findings", "report")}
+    names = {k: v for mod in parts.values() for k, v in vars(mod).items() if not k.startswith("_")}
+    return types.SimpleNamespace(**{**names, "run": parts["run"], "timing": parts["timing"]},
+                                 parse_args=command.parse_args, main=command.main)
 
 
 def test_curves_and_the_deepest_shared_step(flow, tmp_path):
@@ -210,8 +220,8 @@ def test_flow_claims_compare_each_pair_at_its_deepest_shared_step(flow):
 
 def test_a_bn_inception_row_trains_the_papers_backbone_on_its_flow_rows_cache(gesture, tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(gesture, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
-    monkeypatch.setattr(gesture, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture.run, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
     a = gesture.parse_args(["--flow-runs", str(tmp_path / "gone"), "--bni-epochs", "20"])
     res = gesture.tsn_row("dis-fast-bninception", a, tmp_path)
     extract, train = calls
@@ -231,7 +241,7 @@ def test_workers_shard_the_extraction_and_run_both_evaluations_at_once(gesture, 
             if c[1] == "eval":  # what `gesture eval --json` writes
                 Path(c[c.index("--json") + 1]).write_text(json.dumps({"accuracy": 0.5, "seconds_per_video": 1.0, "videos": 3}))
 
-    monkeypatch.setattr(gesture, "miburi_side_by_side", run)
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", run)
     (tmp_path / "eval").mkdir()
     a = gesture.parse_args(["--workers", "2"])
     res = gesture.tsn_row("tvl1", a, tmp_path)
@@ -282,8 +292,8 @@ def test_retime_times_every_row_with_a_model_in_one_sitting_and_marks_the_rest(g
             Path(c[c.index("--json") + 1]).write_text(json.dumps({"seconds_per_video": 2.5, "videos": 22,
                                                                    "seconds_breakdown": {"flow": 2.0, "tsn": 0.5}}))
 
-    monkeypatch.setattr(gesture, "miburi_side_by_side", run)
-    monkeypatch.setattr(gesture, "REPO", tmp_path)
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", run)
+    monkeypatch.setattr(gesture.timing, "REPO", tmp_path)
     (tmp_path / "tsn" / "a").mkdir(parents=True)
     (tmp_path / "tsn" / "a" / "card.json").write_text("{}")
     (tmp_path / "idt" / "model").mkdir(parents=True)
@@ -315,8 +325,8 @@ def test_retime_times_every_row_with_a_model_in_one_sitting_and_marks_the_rest(g
 
 def test_a_ft_row_fine_tunes_the_study_network_on_gestures_then_builds_a_fixed_flow_row(gesture, tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(gesture, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
-    monkeypatch.setattr(gesture, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture.run, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
     a = gesture.parse_args(["--ft-steps", "300", "--flow-runs", str(tmp_path / "gone")])
     gesture.tsn_row("flownext32-ft", a, tmp_path)
     tune, extract, train = calls

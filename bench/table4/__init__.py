@@ -1,0 +1,1 @@
+"""Table IV at CPU scale, in parts; `bench/results_gesture.py` is its command."""

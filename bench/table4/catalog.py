@@ -1,0 +1,32 @@
+"""The rows of Table IV: their names, labels and the paper's numbers; a row name says what it builds
+(a flow method or network, then -e2e / -bninception / -ft for how)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+BEGIN, END = "<!-- gesture-results:begin -->", "<!-- gesture-results:end -->"
+# Table IV of the paper (../shared/paper.tex): MIBURI accuracy %, recognition runtime s (TITAN X)
+PAPER = {"idt": (98.3, 27.1), "tvl1": (96.9, 11.1), "flownets": (73.9, 1.7), "flownext32": (92.1, 4.7),
+         "attflownext32": (96.9, 4.1), "midflownext32": (96.9, 6.0), "attmidflownext32": (96.9, 7.2)}
+NETWORKS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
+LABEL = {"idt": "iDT + FV + SVM", "tvl1": "TSN / TV-L1", "dis-medium": "TSN / DIS-medium", "dis-fast": "TSN / DIS-fast",
+         "flownets": "TSN / FlowNetS", "flownext32": "TSN / FlowNeXt32", "attflownext32": "TSN / AttFlowNeXt32",
+         "midflownext32": "TSN / MidFlowNeXt32", "attmidflownext32": "TSN / AttMidFlowNeXt32"}
+E2E = "-e2e"  # suffix of a row that fine-tunes its fixed-flow row's TSN and network together
+LABEL.update({f"{n}{E2E}": f"{LABEL[n]}, end-to-end" for n in NETWORKS})
+PAPER.update({f"{n}{E2E}": PAPER[n] for n in NETWORKS if n in PAPER})  # the paper's rows are all end-to-end
+BNI = "-bninception"  # suffix: the paper's backbone over a fixed-flow row's cache, the small backbone's other point
+LABEL.update({f"{n}{BNI}": LABEL[n].replace("TSN", "TSN (BN-Inception)", 1)
+              for n in ("dis-medium", "dis-fast", "tvl1", *NETWORKS)})
+TVL1_NOTE = {  # what the TV-L1 row's solver is, measured on this CPU (Zen 3) at 160x120
+    "tvl1": "OpenCV's default solver, as TSN's extraction: ~0.44 s per pair, ~11 h of one core for the row (792 clips of 110 pairs)",
+    "tvl1-fast": "`tvl1-fast`: OpenCV's solver, defaults but for a stopping tolerance of 0.03 instead of 0.01, 4.4x "
+                 "faster (100 vs 438 ms per pair) for a 6 % higher EPE on the person (0.214 vs 0.202 px, 30 rep-4 "
+                 "pairs): the defaults' ~11 h of one core would not fit a session; the row's runtime is the fast solver's"}
+FT = "-ft"  # suffix: the study's network fine-tuned on the training people's gesture motion, then a fixed-flow row
+LABEL.update({f"{n}{FT}": f"{LABEL[n]}, flow fine-tuned on gestures" for n in NETWORKS})
+DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
+                f"flownext32{BNI}", f"flownext32{FT}"]
+ALPHA = 0.05  # a finding holds (or is reversed) only beyond what chance would give this often

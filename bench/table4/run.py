@@ -1,0 +1,179 @@
+"""Building a row: each stage is a `miburi` command in a subprocess (its own threads, its own
+log), and each resumes, so a killed study picks up where it stopped."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from miburi.gesture import compare
+
+from .catalog import BNI, E2E, FT, NETWORKS, REPO
+
+
+def miburi(*args: str, log: Path) -> None:
+    miburi_side_by_side([list(args)], log=log)
+
+
+def miburi_side_by_side(commands: list[list[str]], *, log: Path) -> None:
+    """Run `miburi` commands at once (one per core, with --threads 1) and wait for all; any
+    failure is an error. Each command is a whole stage of its own, so they share nothing but the log."""
+    log.parent.mkdir(parents=True, exist_ok=True)
+    procs = []
+    with open(log, "a") as fh:
+        for args in commands:
+            cmd = [sys.executable, "-m", "miburi", *args]
+            print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
+            procs.append((args, subprocess.Popen(cmd, cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)))
+        codes = [(args, p.wait()) for args, p in procs]
+    for args, code in codes:
+        if code:
+            tail = log.read_text().strip().splitlines()[-1:]
+            raise RuntimeError(f"{' '.join(args[:2])} failed ({code}): {' '.join(tail)}")
+
+
+def study_weights(net: str, a) -> Path | None:
+    """The flow study's weights of `net`: this machine's run, else the copy kept in git, else the shipped one."""
+    shipped = REPO / "models" / "flow" / f"{net}_w0.25_chairs-synth.safetensors"  # FlowNetS's 20k-step run
+    for f in (REPO / a.flow_runs / net / "model.safetensors", REPO / a.flow_kept / f"{net}.safetensors", shipped):
+        if f.exists():
+            return f
+    return None
+
+
+def gesture_flow(net: str, a, runs: Path) -> Path | None:
+    """The study's `net` fine-tuned (`flow train --init`) on the training split's frame pairs and
+    exact flow: the flow EPE column has every learned network worse than no flow on the person,
+    and flow trained for the domain is the cure it points to. Validated on rep 4 of the same
+    people (never on the unseen ones); resumes."""
+    init = study_weights(net, a)
+    if init is None:
+        return None
+    out = runs / "flow_ft" / net
+    if not (out / "model.safetensors").exists():
+        resume = ["--resume"] if (out / "last.ckpt").exists() else []
+        miburi("flow", "train", "--model", net, "--init", str(init), "--dataset", f"gestures:{a.data}:train",
+               "--val", f"gestures:{a.data}:test", "--val-limit", "200", "--val-every", "500", "--crop", "192x256",
+               "--lr", str(a.ft_lr), "--steps", str(a.ft_steps), "--out", str(out), "--quiet",
+               *(["--threads", str(a.threads)] if a.threads else []), *resume, log=runs / f"{net}{FT}.log")
+    return out / "model.safetensors"
+
+
+def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
+    """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
+    if row == "tvl1":
+        return ["--flow", a.tvl1, "--size", a.tvl1_size]
+    if row.endswith(FT):
+        weights = gesture_flow(row[: -len(FT)], a, runs)
+        if weights is None:
+            return None
+        return ["--flow", row[: -len(FT)], "--weights", str(weights), "--size", a.size, "--pool", str(a.pool)]
+    if row in NETWORKS:
+        weights = study_weights(row, a)
+        if weights is None:
+            return None
+        return ["--flow", row, "--weights", str(weights), "--size", a.size, "--pool", str(a.pool)]
+    return ["--flow", row, "--size", a.size, "--pool", str(a.pool)]
+
+
+def e2e_row(row: str, a, runs: Path) -> dict | None:
+    """The paper's training: flow network and TSN together, here from the fixed-flow row's TSN and
+    the flow study's weights (10 epochs of frames decoded on the fly; the flow keeps an EPE term
+    to the generated set's exact flow)."""
+    base = row[: -len(E2E)]
+    init, weights = runs / "tsn" / base, study_weights(base, a)
+    if not (init / "card.json").exists() or weights is None:
+        return None
+    model = runs / "tsn" / row
+    t0 = time.time()
+    if not (model / "card.json").exists():
+        resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
+        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", base, "--flow-weights", str(weights),
+               "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
+               "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
+               "--epochs", str(a.e2e_epochs), "--ckpt-every", "20",  # steps of 10-20 s: a kill loses minutes, not half an hour
+               "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
+    return {"row": row, "model": str(model), "backbone": "small", "epochs": a.e2e_epochs, "build_s": time.time() - t0,
+            **trained(model), **scores}
+
+
+def tsn_row(row: str, a, runs: Path) -> dict | None:
+    if row.endswith(E2E):
+        return e2e_row(row, a, runs)
+    flow, backbone, epochs = row, ["--backbone", "small"], a.epochs
+    if row.endswith(BNI):  # same flow cache and recipe, the paper's backbone at the small one's 112 px crops
+        flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs
+    fa = flow_args(flow, a, runs)
+    if fa is None:
+        return None
+    cache, model = runs / "cache" / flow, runs / "tsn" / row
+    t0 = time.time()
+    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy", "--out", str(cache),
+               *(["--threads", str(a.threads)] if a.threads else []), "--quiet"]
+    shards = [[*extract, "--shard", f"{k}/{a.workers}"] for k in range(a.workers)] if a.workers > 1 else [extract]
+    miburi_side_by_side(shards, log=runs / f"{row}.log")
+    weights = fa[fa.index("--weights") + 1] if "--weights" in fa else None
+    if not (model / "card.json").exists():  # a killed run continues from its checkpoint
+        resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
+        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", f"cache:{cache}",
+               *(["--flow-weights", weights] if weights else []), *backbone, "--optimizer", "adam", "--epochs", str(epochs),
+               "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
+    return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
+            **({"flow_method": fa[1]} if flow == "tvl1" else {}), **trained(model), **scores}
+
+
+def trained(model: Path) -> dict:
+    """What training cost, from the model card: the backbone comparison weighs accuracy against it."""
+    if not (model / "card.json").exists():
+        return {}
+    card = json.loads((model / "card.json").read_text())
+    return {"train_seconds": card.get("train_seconds"), "steps": card.get("steps")}
+
+
+def evaluate(model: Path, a, runs: Path, row: str) -> dict:
+    """Both test sets (side by side with --workers 2); each evaluation is cached by its JSON."""
+    sets = {"test": f"miburi:{a.data}:test", "unseen": f"miburi:{a.unseen}:all"}
+    res = {name: runs / "eval" / f"{row}.{name}" for name in sets}
+    todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", f"{res[name]}.json",
+             "--confusion", f"{res[name]}.png", "--quiet"]
+            for name, spec in sets.items() if not Path(f"{res[name]}.json").exists()]
+    for k in range(0, len(todo), a.workers):
+        miburi_side_by_side(todo[k: k + a.workers], log=runs / f"{row}.log")
+    out = {}
+    for name in sets:
+        r = json.loads(Path(f"{res[name]}.json").read_text())
+        out[name] = {"accuracy": r["accuracy"], "seconds_per_video": r["seconds_per_video"], "videos": r["videos"],
+                     "breakdown": r.get("seconds_breakdown"), "correct": per_clip(r)}
+    return out
+
+
+def per_clip(result: dict) -> dict[str, int]:
+    """clip id -> 1 if classified right: two rows are then compared clip by clip (McNemar); {} for a
+    result from before evaluations kept them."""
+    if "per_video" not in result and "predictions" not in result:
+        return {}
+    return {k: int(v) for k, v in compare.per_clip(result).items()}
+
+
+def idt_row(a, runs: Path) -> dict:
+    out = runs / "idt"
+    res = out / "results.json"
+    if not res.exists():
+        miburi("gesture", "idt", "--train", f"miburi:{a.data}:train", "--test", f"miburi:{a.data}:test",
+               "--size", a.idt_size, "--gmm-k", str(a.idt_gmm), "--out", str(out), "--quiet", log=runs / "idt.log")
+    r = json.loads(res.read_text())
+    unseen = out / "unseen.json"
+    if not unseen.exists():
+        miburi("gesture", "idt", "--model", str(out), "--test", f"miburi:{a.unseen}:all", "--json", str(unseen),
+               "--quiet", log=runs / "idt.log")
+    u = json.loads(unseen.read_text())
+    pick = lambda d: {"accuracy": d["accuracy"], "seconds_per_video": d.get("seconds_per_video"),  # noqa: E731
+                      "videos": d.get("videos"), "correct": per_clip(d)}
+    metrics = lambda d: d["test"] if isinstance(d.get("test"), dict) else d  # noqa: E731 - "test" may name the split
+    return {"row": "idt", "model": str(out), "test": pick(metrics(r)), "unseen": pick(metrics(u))}
