@@ -85,6 +85,8 @@ def _tvl1(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # The same solver stopping at a 3x looser tolerance: on the generated gesture clips at 160x120
 # here it is 4.4x faster (100 vs 438 ms per pair) for a 6 % higher EPE on the person (0.214 vs
 # 0.202 px over 30 test pairs), which makes a TV-L1 study of hundreds of clips fit a CPU day.
+# Small motion only: on Chairs-synth's large moves, 4 scales/2 warps or eps 0.05 gave 3.5-4.5 px EPE
+# against the defaults' 2.79 (2026-12-17).
 TVL1_FAST_EPSILON = 0.03
 
 
