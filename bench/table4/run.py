@@ -86,7 +86,10 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
     to the generated set's exact flow)."""
     base = row[: -len(E2E)]
     init, weights = runs / "tsn" / base, study_weights(base, a)
-    if not (init / "card.json").exists() or weights is None:
+    if weights is None:
+        return None
+    if not (init / "card.json").exists():  # runs/ did not survive: the fixed row's record does not hold its model
+        print(f"{row}: starts from {init}, not on this machine; build it with --rows {base},{row} --rerun {base}", flush=True)
         return None
     model = runs / "tsn" / row
     t0 = time.time()

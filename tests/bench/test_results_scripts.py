@@ -339,3 +339,20 @@ def test_a_ft_row_fine_tunes_the_study_network_on_gestures_then_builds_a_fixed_f
     assert train[train.index("--flow-weights") + 1] == weights
     assert gesture.flow_eval_args("flownext32-ft", a, tmp_path) is None  # until its model folder holds its flow
     assert gesture.LABEL["flownext32-ft"] == "TSN / FlowNeXt32, flow fine-tuned on gestures"
+
+
+def test_an_e2e_row_starts_from_its_fixed_rows_tsn_and_says_how_to_rebuild_it(gesture, tmp_path, monkeypatch, capsys):
+    calls = []
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture.run, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    a = gesture.parse_args(["--flow-runs", str(tmp_path / "gone")])
+    assert gesture.tsn_row("attflownext32-e2e", a, tmp_path) is None and calls == []
+    assert "--rows attflownext32,attflownext32-e2e --rerun attflownext32" in capsys.readouterr().out
+    (tmp_path / "tsn" / "attflownext32").mkdir(parents=True)
+    (tmp_path / "tsn" / "attflownext32" / "card.json").write_text("{}")
+    res = gesture.tsn_row("attflownext32-e2e", a, tmp_path)
+    (train,) = calls
+    assert train[:2] == ["gesture", "train"] and "--end-to-end" in train
+    assert train[train.index("--init") + 1] == str(tmp_path / "tsn" / "attflownext32")
+    assert train[train.index("--flow-weights") + 1].endswith("attflownext32.safetensors")  # the study's, kept in git
+    assert res["row"] == "attflownext32-e2e" and res["epochs"] == a.e2e_epochs
