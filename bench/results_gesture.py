@@ -24,7 +24,7 @@ from table4.quality import flow_quality, zero_flow_quality
 from table4.records import add_to_record, load_row, save_row
 from table4.report import write_docs
 from table4.run import idt_row, tsn_row
-from table4.timing import retime
+from table4.timing import reevaluate, retime
 
 
 def parse_args(argv=None):
@@ -35,6 +35,9 @@ def parse_args(argv=None):
     p.add_argument("--records", default="docs/records/gesture",
                    help="finished rows, tracked in git: a row measured in one session survives the next (runs/ may not)")
     p.add_argument("--rerun", default="", help="comma-separated rows to measure again although a record exists")
+    p.add_argument("--reevaluate", default="", metavar="ROWS",
+                   help="comma-separated finished TSN rows to evaluate again with their model here (new accuracy, "
+                        "timing and per-clip results in the record; it keeps the accuracies it replaced)")
     p.add_argument("--docs", default="docs")
     p.add_argument("--rows", default=",".join(DEFAULT_ROWS))
     p.add_argument("--flow-runs", default="runs/flow_long", help="flow study checkpoints: DIR/<net>/model.safetensors")
@@ -79,10 +82,13 @@ def main(argv=None) -> int:
     t0 = time.time()
     rows, missing = [], []
     records, rerun = REPO / a.records, {r for r in a.rerun.split(",") if r}
+    again = {r for r in a.reevaluate.split(",") if r}
     for row in [r for r in a.rows.split(",") if r]:
         if row not in LABEL:
             raise SystemExit(f"unknown row {row!r}; known: {', '.join(LABEL)}")
         result = load_row(row, records, runs, use_cache=row not in rerun)
+        if result is not None and row in again and not a.report_only:
+            result = reevaluate(result, a, runs, records)
         if result is None and not a.report_only and not a.retime:
             result = idt_row(a, runs) if row == "idt" else tsn_row(row, a, runs)
             if result is not None:

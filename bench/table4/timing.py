@@ -1,5 +1,5 @@
-"""Seconds per video: rows built in different sessions met different loads, so a retiming puts
-every row with a model here in one sitting."""
+"""Measuring finished rows again with their model here: seconds per video (rows built in different
+sessions met different loads, so a retiming puts every row in one sitting), or both evaluations."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .catalog import REPO
 from .records import add_to_record, this_machine
-from .run import miburi
+from .run import evaluate, miburi
 
 
 def model_of(r: dict) -> Path | None:
@@ -83,3 +83,21 @@ def timing_note(rows: list[dict]) -> str:
     return (f", all timed in one sitting (`--retime`, {common[1]}, {common[0]}; {'/'.join(map(str, sorted(n)))} unseen "
             "videos, every class; one thread, the other core busy with another job); † its own run's timing (not in "
             "that sitting: no model on that machine, or built after it)")
+
+
+def reevaluate(r: dict, a, runs: Path, records: Path) -> dict:
+    """Both evaluations of a finished TSN row again, with its model here (the shipped DIS-medium
+    model, say, whose record predates per-clip results): the record takes the new accuracy,
+    timing and per-clip results and keeps the accuracies it replaced."""
+    model = model_of(r)
+    if r["row"] == "idt" or model is None:
+        raise SystemExit(f"--reevaluate {r['row']}: " + ("iDT is measured again with --rerun idt" if r["row"] == "idt"
+                         else f"its model {r.get('model')!r} is not on this machine; --rerun {r['row']} builds it"))
+    was = {k: r[k]["accuracy"] for k in ("test", "unseen")}
+    r = {**r, **evaluate(model, a, runs, r["row"]),
+         "reevaluated": {"date": dt.date.today().isoformat(), "machine": this_machine(), "was": was}}
+    add_to_record(r, records)
+    now = {k: r[k]["accuracy"] for k in was}
+    print(f"{r['row']}: re-evaluated, test {was['test']:.4f} -> {now['test']:.4f}, "
+          f"unseen {was['unseen']:.4f} -> {now['unseen']:.4f}", flush=True)
+    return r

@@ -356,3 +356,34 @@ def test_an_e2e_row_starts_from_its_fixed_rows_tsn_and_says_how_to_rebuild_it(ge
     assert train[train.index("--init") + 1] == str(tmp_path / "tsn" / "attflownext32")
     assert train[train.index("--flow-weights") + 1].endswith("attflownext32.safetensors")  # the study's, kept in git
     assert res["row"] == "attflownext32-e2e" and res["epochs"] == a.e2e_epochs
+
+
+def test_reevaluate_measures_a_finished_row_again_with_its_model_here(gesture, tmp_path, monkeypatch):
+    calls = []
+
+    def run(cmds, log):  # what `gesture eval --json` writes, per-clip results included
+        for c in cmds:
+            calls.append(c)
+            Path(c[c.index("--json") + 1]).write_text(json.dumps(
+                {"accuracy": 0.5, "seconds_per_video": 1.5, "videos": 2, "per_video": [
+                    {"clip_id": "a/u1", "label": 0, "predicted": 0}, {"clip_id": "b/u1", "label": 1, "predicted": 0}]}))
+
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", run)
+    monkeypatch.setattr(gesture.timing, "REPO", tmp_path)
+    (tmp_path / "models" / "gesture").mkdir(parents=True)
+    (tmp_path / "models" / "gesture" / "card.json").write_text("{}")
+    (tmp_path / "eval").mkdir()
+    records = tmp_path / "records"
+    records.mkdir()
+    old = {"row": "dis-medium", "model": "models/gesture (the shipped model)", "test": {"accuracy": 0.74},
+           "unseen": {"accuracy": 0.8, "seconds_per_video": None}}
+    a = gesture.parse_args([])
+    r = gesture.reevaluate(old, a, tmp_path, records)
+    assert [c[c.index("--checkpoint") + 1] for c in calls] == [str(tmp_path / "models" / "gesture")] * 2
+    assert r["unseen"]["correct"] == {"a/u1": 1, "b/u1": 0} and r["unseen"]["seconds_per_video"] == 1.5
+    assert r["reevaluated"]["was"] == {"test": 0.74, "unseen": 0.8}
+    assert json.loads((records / "dis-medium.json").read_text())["unseen"]["accuracy"] == 0.5
+    with pytest.raises(SystemExit, match="--rerun idt"):
+        gesture.reevaluate({**old, "row": "idt"}, a, tmp_path, records)
+    with pytest.raises(SystemExit, match="not on this machine"):
+        gesture.reevaluate({**old, "model": "tsn/gone"}, a, tmp_path, records)
