@@ -32,3 +32,8 @@ LABEL.update({f"{n}{FT}": f"{LABEL[n]}, flow fine-tuned on gestures" for n in NE
 DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
                 f"flownext32{BNI}", f"flownext32{FT}"]
 ALPHA = 0.05  # a finding holds (or is reversed) only beyond what chance would give this often
+
+
+def label(r: dict) -> str:
+    """A row's name in the table: the TV-L1 row says when its solver is the fast one."""
+    return LABEL[r["row"]] + (" (tvl1-fast)" if r.get("flow_method") == "tvl1-fast" else "")

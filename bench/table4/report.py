@@ -7,7 +7,7 @@ import io
 import math
 from pathlib import Path
 
-from .catalog import BEGIN, BNI, E2E, END, LABEL, PAPER, REPO, TVL1_NOTE
+from .catalog import BEGIN, BNI, E2E, END, LABEL, PAPER, REPO, TVL1_NOTE, label
 from .findings import findings
 from .quality import predicts_no_motion
 from .timing import measured_on, seconds, sitting, timing_note
@@ -28,9 +28,9 @@ def table(rows: list[dict], missing: list[str]) -> tuple[str, str]:
         mark = "" if same or common is None or sec is None else " †"
         fq = r.get("flow_epe") or {}
         epe = f"{fq['epe_person']:.2f} / {fq['epe']:.2f}" if fq.get("epe_person") is not None else "–"
-        lines.append(f"| {LABEL[r['row']]} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} "
+        lines.append(f"| {label(r)} | {100 * r['test']['accuracy']:.1f} | {100 * r['unseen']['accuracy']:.1f} "
                      f"| {'–' if sec is None else f'{sec:.2f}{mark}'} | {epe} | {paper} |")
-        w.writerow([LABEL[r["row"]], r["test"]["accuracy"], r["unseen"]["accuracy"], sec, fq.get("epe_person"), fq.get("epe"),
+        w.writerow([label(r), r["test"]["accuracy"], r["unseen"]["accuracy"], sec, fq.get("epe_person"), fq.get("epe"),
                     pa, ps])
     for m in missing:
         lines.append(f"| {LABEL[m]} | not run yet | | | | {PAPER.get(m, ('–',))[0]} |")
@@ -45,11 +45,11 @@ def plot(rows: list[dict], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(9.5, 4.6))
     common = sitting(rows)
-    pts = [(r["row"], sec, 100 * r["unseen"]["accuracy"]) for r in rows if (sec := seconds(r, common)[0]) is not None]
+    pts = [(label(r), sec, 100 * r["unseen"]["accuracy"]) for r in rows if (sec := seconds(r, common)[0]) is not None]
     markers, colors = "osD^vP*Xh<>p", plt.get_cmap("tab20").colors
-    for k, (row, sec, acc) in enumerate(pts):  # a legend, not labels: a dozen rows crowd the low corner
+    for k, (name, sec, acc) in enumerate(pts):  # a legend, not labels: a dozen rows crowd the low corner
         ax.scatter(sec, acc, s=55, marker=markers[k % len(markers)], color=colors[k % len(colors)],
-                   edgecolor="black", linewidth=0.4, label=f"{LABEL[row]} ({acc:.0f} %, {sec:.1f} s)")
+                   edgecolor="black", linewidth=0.4, label=f"{name} ({acc:.0f} %, {sec:.1f} s)")
     ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8, frameon=False)
     ax.set_xscale("log")
     from matplotlib.ticker import FormatStrFormatter, FuncFormatter

@@ -387,3 +387,17 @@ def test_reevaluate_measures_a_finished_row_again_with_its_model_here(gesture, t
         gesture.reevaluate({**old, "row": "idt"}, a, tmp_path, records)
     with pytest.raises(SystemExit, match="not on this machine"):
         gesture.reevaluate({**old, "model": "tsn/gone"}, a, tmp_path, records)
+
+
+def test_a_tv_l1_row_on_the_fast_solver_says_so_in_the_table_and_the_speed_finding(gesture):
+    def row(name, acc, sec, **kw):
+        return {"row": name, "test": {"accuracy": acc, "seconds_per_video": sec}, "unseen": {"accuracy": acc}, **kw}
+
+    rows = [row("tvl1", 0.7, 12.0, flow_method="tvl1-fast"), row("dis-medium", 0.8, 2.0), row("idt", 0.9, 24.0)]
+    md, csv_text = gesture.table(rows, [])
+    assert "| TSN / TV-L1 (tvl1-fast) | 70.0 |" in md and "TSN / TV-L1 (tvl1-fast)" in csv_text
+    out = "\n".join(gesture.findings(rows))
+    assert "TSN/TV-L1 12.00 s per video; speed-up over it: TSN / DIS-medium 6.0x, iDT + FV + SVM 0.5x" in out
+    assert "against the defaults every ratio would be larger" in out
+    assert "would be larger" not in "\n".join(gesture.findings([{**rows[0], "flow_method": "tvl1"}, *rows[1:]]))
+    assert "FlowNetS falls well short of TSN/TV-L1: not measured yet (flownets not run)" in out
