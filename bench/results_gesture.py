@@ -47,7 +47,7 @@ def parse_args(argv=None):
     p.add_argument("--pool", type=int, default=2, help="flow field pooled by this before the TSN")
     p.add_argument("--tvl1-size", default="160x120", help="TV-L1's frame size (it costs ~0.4 s per 160x120 pair here)")
     p.add_argument("--tvl1", default="tvl1-fast", choices=["tvl1", "tvl1-fast"],
-                   help="the TV-L1 row's solver: tvl1-fast (stopping tolerance 0.03, 4.4x faster: the row fits one "
+                   help="the TV-L1 row's solver: tvl1-fast (stopping tolerance 0.03, 3.8x faster: the row fits one "
                         "session) or tvl1 (OpenCV's defaults: ~11 h of one core for the row (792 clips of 110 pairs))")
     p.add_argument("--epochs", type=float, default=80)
     p.add_argument("--e2e-epochs", type=float, default=5,

@@ -22,9 +22,9 @@ LABEL.update({f"{n}{BNI}": LABEL[n].replace("TSN", "TSN (BN-Inception)", 1)
               for n in ("dis-medium", "dis-fast", "tvl1", *NETWORKS)})
 TVL1_NOTE = {  # what the TV-L1 row's solver is, measured on this CPU (Zen 3) at 160x120
     "tvl1": "OpenCV's default solver, as TSN's extraction: ~0.44 s per pair, ~11 h of one core for the row (792 clips of 110 pairs)",
-    "tvl1-fast": "`tvl1-fast`: OpenCV's solver, defaults but for a stopping tolerance of 0.03 instead of 0.01, 4.4x "
-                 "faster (100 vs 438 ms per pair) for a 6 % higher EPE on the person (0.214 vs 0.202 px, 30 rep-4 "
-                 "pairs): the defaults' ~11 h of one core would not fit a session; the row's runtime is the fast solver's. "
+    "tvl1-fast": "`tvl1-fast`: OpenCV's solver, defaults but for a stopping tolerance of 0.03 instead of 0.01, 3.8x "
+                 "faster (median 88 vs 338 ms per pair) for 0.18 vs 0.17 px EPE on the person over the 1539 unseen "
+                 "pairs (`miburi flow eval --model tvl1[-fast] --size 160x120`, 2026-12-18): the defaults' ~11 h of one core would not fit a session; the row's runtime is the fast solver's. "
                  "It suits small motion only: on Chairs-synth's large moves, 4 scales/2 warps or eps 0.05 gave 3.5-4.5 px "
                  "EPE against the defaults' 2.79 (2026-12-17)"}
 FT = "-ft"  # suffix: the study's network fine-tuned on the training people's gesture motion, then a fixed-flow row

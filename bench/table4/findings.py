@@ -109,7 +109,7 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
         out.append("- TSN/AttFlowNeXt32 matches TSN/TV-L1 (paper 96.9 vs 96.9): not measured yet")
     if "tvl1" in sec and sec["tvl1"]:
         fast = ", ".join(f"{LABEL[k]} {sec['tvl1'] / v:.1f}x" for k, v in sec.items() if k != "tvl1" and v)
-        solver = (" (TV-L1 here is `tvl1-fast`, 4.4x faster per pair than OpenCV's defaults: against the defaults "
+        solver = (" (TV-L1 here is `tvl1-fast`, 3.8x faster per pair than OpenCV's defaults: against the defaults "
                   "every ratio would be larger)" if by_row["tvl1"].get("flow_method") == "tvl1-fast" else "")
         out.append(f"- learned/fast flow makes recognition faster than TSN/TV-L1 (paper 11.1 s vs 4.1 s for "
                    f"TSN/AttFlowNeXt32, 27.1 s for iDT): TSN/TV-L1 {sec['tvl1']:.2f} s per video; speed-up over it: "

@@ -76,22 +76,20 @@ class ClassicalFlow(nn.Module):
         return {"flow": out.contiguous().to(img1.device)}
 
 
-def _tvl1(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # OpenCV defaults (tau .25, lambda .15, theta .3, 5 scales, 5 warps, eps .01): what
-    # TSN's dense_flow / denseflow extraction runs
-    return cv2.optflow.DualTVL1OpticalFlow_create().calc(a, b, None)
+def _tvl1(epsilon: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    # OpenCV defaults (tau .25, lambda .15, theta .3, 5 scales, 5 warps) but the stopping
+    # tolerance: .01 is what TSN's dense_flow / denseflow extraction runs
+    def run(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return cv2.optflow.DualTVL1OpticalFlow_create(epsilon=epsilon).calc(a, b, None)
+    return run
 
 
-# The same solver stopping at a 3x looser tolerance: on the generated gesture clips at 160x120
-# here it is 4.4x faster (100 vs 438 ms per pair) for a 6 % higher EPE on the person (0.214 vs
-# 0.202 px over 30 test pairs), which makes a TV-L1 study of hundreds of clips fit a CPU day.
-# Small motion only: on Chairs-synth's large moves, 4 scales/2 warps or eps 0.05 gave 3.5-4.5 px EPE
-# against the defaults' 2.79 (2026-12-17).
+# tvl1-fast stops at a 3x looser tolerance: on the unseen gesture clips at 160x120 (`miburi flow
+# eval --size 160x120 --dataset gestures:...:all`, 1539 pairs, 2026-12-18) it takes 88 vs 338 ms
+# per pair (median) for 0.18 vs 0.17 px EPE on the person, which makes a TV-L1 study of hundreds
+# of clips fit a CPU day. Small motion only: on Chairs-synth's large moves, 4 scales/2 warps or
+# eps 0.05 gave 3.5-4.5 px EPE against the defaults' 2.79 (2026-12-17).
 TVL1_FAST_EPSILON = 0.03
-
-
-def _tvl1_fast(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return cv2.optflow.DualTVL1OpticalFlow_create(epsilon=TVL1_FAST_EPSILON).calc(a, b, None)
 
 
 def _farneback(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -122,8 +120,8 @@ def _zero(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 _REGISTRY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
-    "tvl1": _tvl1,
-    "tvl1-fast": _tvl1_fast,
+    "tvl1": _tvl1(0.01),
+    "tvl1-fast": _tvl1(TVL1_FAST_EPSILON),
     "farneback": _farneback,
     **{name: _dis(preset) for name, preset in _DIS_PRESETS.items()},
     "zero": _zero,
