@@ -187,7 +187,7 @@ def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, 
 
     capsys.readouterr()
     rc = main(["gesture", "eval", "--dataset", f"folder:{videos / 'train'}", "--checkpoint", str(out), "--quiet"])
-    assert rc == 2 and "differ" in capsys.readouterr().err
+    assert rc == 2 and "does not know" in capsys.readouterr().err
 
 
 def test_recognizer_predicts_from_frames(videos, tmp_path):
@@ -284,7 +284,7 @@ def test_gt_cache_holds_the_exact_flow_at_the_cache_size(generated, tmp_path):
     clip = ds.items[0].clip_id
     cached = read_flow_cache(out, clip)
     full = load_flow(generated, clip, 3)
-    assert cached.shape[1:] == (2, 32, 32) and read_marker(out / clip)["method"] == "gt"
+    assert cached.shape[1:] == (2, 32, 32) and read_marker(out / clip)["method"] == "exact"
     # mean flow is preserved by area resizing once values are scaled by the size ratio
     scale = np.array([32 / W, 32 / H])
     assert np.allclose(cached[2].mean(axis=(1, 2)), full.mean(axis=(0, 1)) * scale, atol=2e-2)
@@ -309,3 +309,53 @@ def test_end_to_end_backward_through_a_bn_block_network_from_decoded_frames(tmp_
         "print('backward ok')\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "backward ok" in res.stdout, res.stderr[-2000:]
+
+
+def test_exact_flow_cache_trains_and_scores_a_model_on_a_subset_of_its_classes(generated, tmp_path, capsys):
+    """The ceiling row: `extract-flow --flow exact` writes the generator's flow like any method's
+    cache; a TSN trained on it is scored with `eval --flow-cache` (it cannot compute its flow),
+    also on a test set holding only some of its classes."""
+    import shutil
+
+    from miburi.gesture.flowcache import read_flow_cache, read_marker
+    from miburi.gesture.synth.gt import load_flow, resize_flow
+
+    cache = tmp_path / "exact"
+    assert main(["gesture", "extract-flow", "--dataset", f"miburi:{generated}", "--flow", "exact", "--size", f"{W}x{H}",
+                 "--pool", "2", "--format", "npy", "--out", str(cache), "--quiet"]) == 0
+    clip = "on-the-left/u01_r1"
+    marker = read_marker(cache / clip)
+    assert (marker["method"], marker["size"], marker["pool"]) == ("exact", f"{W}x{H}", 2)
+    want = resize_flow(load_flow(generated, clip, 4), (W // 2, H // 2)).transpose(2, 0, 1)
+    assert np.allclose(read_flow_cache(cache, clip)[3], want, atol=1e-2)  # float16 storage
+    capsys.readouterr()
+    assert main(["gesture", "extract-flow", "--dataset", f"miburi:{generated}", "--flow", "exact", "--size", f"{W}x{H}",
+                 "--out", str(cache), "--quiet"]) == 2  # pool 1 into a pool-2 cache
+    assert "already extracted" in capsys.readouterr().err
+
+    out = tmp_path / "tsn"
+    train(TSNTrainConfig(dataset=f"miburi:{generated}", flow=f"cache:{cache}", out=str(out), backbone="small",
+                         input_size=16, batch=2, steps=6, optimizer="adam", lr=2e-3, progress=False))
+    assert read_card(out)["flow"] == {**read_card(out)["flow"], "method": "exact", "size": [W, H], "pool": 2}
+    capsys.readouterr()
+    assert main(["gesture", "eval", "--dataset", f"miburi:{generated}", "--checkpoint", str(out), "--quiet"]) == 2
+    assert "--flow-cache" in capsys.readouterr().err  # no method computes exact flow from frames
+
+    # a test set with two of the model's ten classes: a folder set of the same videos
+    sub = tmp_path / "sub"
+    for g in ("on-the-left", "on-the-right"):
+        shutil.copytree(generated / "videos" / g, sub / g)
+    report = tmp_path / "r.json"
+    assert main(["gesture", "eval", "--dataset", f"folder:{sub}", "--checkpoint", str(out), "--flow-cache", str(cache),
+                 "--snippets", "3", "--json", str(report), "--quiet"]) == 0
+    res = json.loads(report.read_text())
+    assert res["videos"] == 4 and len(res["classes"]) == 10 and res["flow_cache"] == str(cache)
+    assert res["support"]["on-the-left"] == 2 and res["per_class"]["yes"] is None
+    assert {v["label"] for v in res["per_video"]} == {"on-the-left", "on-the-right"}
+    assert np.asarray(res["confusion"]).sum() == 4
+    capsys.readouterr()
+    empty = tmp_path / "empty-cache"
+    empty.mkdir()
+    assert main(["gesture", "eval", "--dataset", f"folder:{sub}", "--checkpoint", str(out), "--flow-cache",
+                 str(empty), "--quiet"]) == 2
+    assert "no extracted flow" in capsys.readouterr().err

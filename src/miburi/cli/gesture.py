@@ -21,8 +21,9 @@ def register(sub) -> None:
                        description="Writes DIR/<clip_id>/flow_x_00001.jpg ... (or flow.npy) and a .done "
                                    "marker per clip; a rerun skips finished clips.")
     p.add_argument("--dataset", required=True, help=SPEC_HELP)
-    p.add_argument("--flow", required=True, metavar="METHOD", help="flow network (see `miburi flow models`) "
-                   "or classical method (tvl1, farneback, dis-fast, ...)")
+    p.add_argument("--flow", required=True, metavar="METHOD", help="flow network (see `miburi flow models`), "
+                   "classical method (tvl1, farneback, dis-fast, ...), or exact (a generated set's ground truth: "
+                   "the ceiling of any method)")
     p.add_argument("--weights", help="safetensors weights for a network")
     p.add_argument("--width", type=positive_float, help="network channel width (default: from the weights' card)")
     p.add_argument("--size", default="340x256", help="frame size WxH the flow is computed at (default 340x256, TSN's)")
@@ -75,6 +76,8 @@ def cmd_extract_flow(args) -> int:
         torch.set_num_threads(threads)
         cv2.setNumThreads(threads)
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
+    if args.flow.lower() == "exact":
+        return _extract_exact(args, dataset, size)
     method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool)
     name = getattr(method, "model_name", None) or args.flow.lower()
     # what makes two caches differ beyond the method's name: resuming must not mix them
@@ -95,3 +98,18 @@ def cmd_extract_flow(args) -> int:
     for path, reason in s.failed:
         print(f"  failed: {reason}", file=sys.stderr)
     return 0 if s.ok else 2
+
+
+def _extract_exact(args, dataset, size) -> int:
+    from miburi.gesture.train.gtcache import write_gt_cache
+
+    if args.weights or args.width:
+        raise MiburiError("--flow exact reads the generator's ground truth: --weights and --width do not apply")
+    if args.pool < 1:
+        raise MiburiError(f"--pool must be >= 1, got {args.pool}")
+    t0 = time.perf_counter()
+    n, before = write_gt_cache(dataset, args.out, size=size, pool=args.pool, fmt=args.format,
+                               progress=not args.quiet, shard=args.shard)
+    print(f"extracted {n}, already done {before} of {n + before} videos (exact flow) in "
+          f"{time.perf_counter() - t0:.1f} s; cache: {args.out}")
+    return 0

@@ -83,6 +83,9 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", metavar="DIR", help="model folder from `miburi gesture train` (default: the shipped one)")
     p.add_argument("--json", metavar="F", help="write the metrics here (a killed run resumes from F.partial.jsonl)")
     p.add_argument("--confusion", metavar="F.png", help="write the confusion matrix image here")
+    p.add_argument("--flow-cache", metavar="DIR",
+                   help="read the flow from this cache (`gesture extract-flow` with the model's method, size and "
+                        "pool) instead of computing it: fast, and the only way for a model trained on exact flow")
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
     p.add_argument("--snippets", type=_positive_int, default=25, help="snippets per video (default 25, TSN's)")
     p.add_argument("--limit", type=_positive_int, help="only the first N videos")
@@ -134,13 +137,15 @@ def cmd_eval(args) -> int:
         if args.checkpoint is None:
             raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
     rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
-                              precision=args.precision)
+                              precision=args.precision, with_flow=args.flow_cache is None)
     dataset = parse_gesture_spec(args.dataset).every(args.every).head(args.limit)
-    journal = open_journal(args.json, rec, dataset, args.checkpoint) if args.json else None
+    journal = open_journal(args.json, rec, dataset, args.checkpoint, cache=args.flow_cache) if args.json else None
     if journal is not None and journal.done:
         print(f"{journal.path}: resuming, {len(journal.done)} of {len(dataset.items)} videos done", file=sys.stderr)
-    result = evaluate(rec, dataset, where=args.checkpoint, progress=not args.quiet, journal=journal)
+    result = evaluate(rec, dataset, where=args.checkpoint, progress=not args.quiet, journal=journal,
+                      cache=args.flow_cache)
     result["checkpoint"] = str(args.checkpoint)
+    result["flow_cache"] = args.flow_cache
     if args.json:
         atomic_write_text(args.json, json.dumps(result, indent=1) + "\n")
         journal.close()

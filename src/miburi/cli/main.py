@@ -19,7 +19,8 @@ COMMANDS: dict[str | None, tuple[str, list[str]]] = {
     "data": ("generate and convert data sets", ["miburi.cli.data_chairs", "miburi.cli.data_gestures"]),
     "gesture": (
         "gesture recognition: flow extraction, TSN, baselines",
-        ["miburi.cli.gesture", "miburi.cli.gesture_tsn", "miburi.cli.gesture_idt", "miburi.cli.gesture_compare"],
+        ["miburi.cli.gesture", "miburi.cli.gesture_tsn", "miburi.cli.gesture_idt", "miburi.cli.gesture_compare",
+         "miburi.cli.gesture_oracle"],
     ),
     None: (
         "",

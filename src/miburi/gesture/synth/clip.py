@@ -10,10 +10,9 @@ import numpy as np
 
 from miburi.gesture.layout import ClipId
 from miburi.gesture.synth import camera as cam
-from miburi.gesture.synth.body import BodyDims
 from miburi.gesture.synth.figure import person_layers
-from miburi.gesture.synth.gestures import NEGATIVE_KINDS, choreograph
-from miburi.gesture.synth.people import clip_streams, person_for_user, room_rng
+from miburi.gesture.synth.motion import perform
+from miburi.gesture.synth.people import room_rng
 from miburi.gesture.synth.render import Compositor
 from miburi.gesture.synth.scene import build_room, moving_objects, passerby
 
@@ -43,18 +42,12 @@ class ClipScene:
     def __init__(self, spec: ClipSpec):
         self.spec = spec
         W, H = spec.size
-        motion, scene, photo, looks = clip_streams(spec.seed, spec.gesture, spec.user, spec.rep, 4)
-        person = person_for_user(spec.seed, spec.user)
-        dims = BodyDims.of(person, H)
-        negative = str(motion.choice(NEGATIVE_KINDS)) if spec.gesture == "none" else None
-        if negative is not None and spec.negative is not None:  # drawn anyway: the rng stream stays put
-            if spec.negative not in NEGATIVE_KINDS:
-                raise ValueError(f"negative must be one of {NEGATIVE_KINDS}, got {spec.negative!r}")
-            negative = spec.negative
-        act = choreograph(spec.gesture, dims, person, motion, negative=negative)
+        perf = perform(spec)
+        self.performance = perf
+        act, negative, scene, photo = perf.act, perf.negative, perf.scene_rng, perf.photo_rng
         self.act = act
-        T = max(2, int(round(act.duration * spec.fps)))
-        self.times = np.arange(T) / spec.fps
+        self.times = perf.times
+        T = len(self.times)
         margin = int(0.04 * W) + 4
         room, line = build_room(room_rng(spec.seed, spec.user), W, H, margin)
         layers = []
@@ -64,7 +57,8 @@ class ClipScene:
         if distract or (not spec.clean and scene.random() < 0.25):
             n = int(scene.integers(2, 6)) if distract else int(scene.integers(1, 3))
             layers += moving_objects(scene, self.times, frame=(W, H), line=line, n=n)
-        layers += person_layers(person, dims, act, self.times, frame=(W, H), label0=1, rng=looks, fps=spec.fps)
+        layers += person_layers(perf.person, perf.dims, act, self.times, frame=(W, H), label0=1, rng=perf.looks_rng,
+                                fps=spec.fps, tracks=perf.tracks)
         bg_affine = np.array([[1.0, 0, -margin], [0, 1.0, -margin]])
         self.comp = Compositor(room, bg_affine, layers, (W, H))
         if spec.clean:

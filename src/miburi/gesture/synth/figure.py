@@ -42,10 +42,12 @@ def person_tracks(seq: Seq, times: np.ndarray, rng: np.random.Generator) -> dict
 
 
 def person_layers(person: Person, dims: BodyDims, act: Act, times: np.ndarray, *, frame: tuple[int, int],
-                  label0: int, rng: np.random.Generator, fps: float) -> list[Layer]:
-    """Layers back to front, labels label0 + PERSON_PARTS.index(part); the bag is BAG_LABEL."""
+                  label0: int, rng: np.random.Generator, fps: float,
+                  tracks: dict[str, np.ndarray] | None = None) -> list[Layer]:
+    """Layers back to front, labels label0 + PERSON_PARTS.index(part); the bag is BAG_LABEL.
+    `tracks`: the pose keys when already drawn from `rng` (`motion.perform`)."""
     W, Hf = frame
-    k = person_tracks(act.seq, times, rng)
+    k = person_tracks(act.seq, times, rng) if tracks is None else tracks
     pelvis0 = dims.pelvis_at(person.x * W, person.floor * Hf)
     rig = forward(dims, pelvis0, person.dominant, k)
     d = "r" if person.dominant == SIDES["r"] else "l"
@@ -64,14 +66,25 @@ def person_layers(person: Person, dims: BodyDims, act: Act, times: np.ndarray, *
 def _bag_layer(act: Act, grip: np.ndarray, times: np.ndarray, dims: BodyDims, floor: float,
                rng: np.random.Generator, fps: float) -> Layer:
     """The bag hangs from the hand (pendulum-lagging its motion) or rests on the floor."""
-    event = act.seq.events["grasp" if act.bag == "pick" else "release"]
-    te = int(np.clip(np.searchsorted(times, event), 0, len(times) - 1))
-    held = times >= times[te] if act.bag == "pick" else times <= times[te]
+    pos, held = bag_track(act, grip, times)
+    te = _event_frame(act, times)
     total = float(np.clip(floor - grip[te, 1] + 0.01 * dims.H, 0.1 * dims.H, 0.3 * dims.H))
     sprite = draw_bag(rng, width=rng.uniform(0.15, 0.22) * dims.H, height=0.7 * total, handle=0.3 * total,
                       unit=0.03 * dims.H)
     vx = np.gradient(grip[:, 0]) * fps / dims.H  # body heights per second
     ramp = np.clip(np.abs(times - times[te]) / 0.3, 0, 1)
     swing = 0.25 * np.tanh(vx / 0.6) * ramp
-    pos = np.where(held[:, None], grip, grip[te][None, :])
     return Layer.of(BAG_LABEL, "bag", sprite, mats(pos, np.where(held, swing, 0.0)))
+
+
+def _event_frame(act: Act, times: np.ndarray) -> int:
+    event = act.seq.events["grasp" if act.bag == "pick" else "release"]
+    return int(np.clip(np.searchsorted(times, event), 0, len(times) - 1))
+
+
+def bag_track(act: Act, grip: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the bag hangs from in every frame, and whether the hand holds it: it rests where
+    it is grasped (pick) or released (drop) and follows the hand otherwise."""
+    te = _event_frame(act, times)
+    held = times >= times[te] if act.bag == "pick" else times <= times[te]
+    return np.where(held[:, None], grip, grip[te][None, :]), held

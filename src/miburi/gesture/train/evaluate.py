@@ -22,27 +22,36 @@ from .data import check_labels
 from .journal import EvalJournal, fingerprint, journal_for
 
 
-def check_classes(recognizer: Recognizer, dataset: GestureDataset, where: str) -> None:
-    if list(recognizer.classes) != list(dataset.classes):
-        raise MiburiError(f"{where}: model classes {recognizer.classes} differ from {dataset.name}'s "
-                          f"{dataset.classes}; evaluate on the data set it was trained for")
+def check_classes(recognizer: Recognizer, dataset: GestureDataset, where: str) -> list[int]:
+    """Each data set class's index among the model's: a test set may hold a subset of the model's
+    classes (e.g. a set generated without `none`), never a class the model does not know."""
+    unknown = [c for c in dataset.classes if c not in recognizer.classes]
+    if unknown:
+        raise MiburiError(f"{where}: {dataset.name} has classes {unknown} the model does not know (its classes: "
+                          f"{recognizer.classes}); evaluate on the classes it was trained for")
+    return [list(recognizer.classes).index(c) for c in dataset.classes]
 
 
 def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "model",
-             progress: bool = True, warn=None, journal: EvalJournal | None = None) -> dict:
-    """The metrics dict (`accuracy` in [0,1], `per_class`, `confusion`, `seconds_per_video`, ...).
+             progress: bool = True, warn=None, journal: EvalJournal | None = None, cache=None) -> dict:
+    """The metrics dict (`accuracy` in [0,1], `per_class`, `confusion`, `seconds_per_video`, ...),
+    over the model's classes (a test set may hold a subset of them).
 
     With a journal, videos it holds are not evaluated again and each new one is added as it ends.
+    With `cache` (a flow cache folder of the model's flow), flow is read, not computed.
     """
     warn = warn or (lambda m: print(f"miburi: warning: {m}", file=sys.stderr))
     check_labels(dataset)
-    check_classes(recognizer, dataset, where)
+    to_model = check_classes(recognizer, dataset, where)
+    if cache is not None:
+        check_cache(recognizer, dataset, cache)
     by_id = dict(journal.done) if journal is not None else {}
     todo = [it for it in dataset.items if it.clip_id not in by_id]
     resumed = len(dataset.items) - len(todo)
     for it in tqdm(todo, unit="video", desc="eval", disable=not progress, dynamic_ncols=True,
                    initial=resumed, total=len(dataset.items)):
-        by_id[it.clip_id] = rec = _one_video(recognizer, it, warn)
+        rec = _one_cached(recognizer, it, cache) if cache is not None else _one_video(recognizer, it, warn)
+        by_id[it.clip_id] = rec = {**rec, "label": to_model[it.label]} if "label" in rec else rec
         if journal is not None:
             journal.add(rec)
     result = _metrics(recognizer, dataset, [by_id[it.clip_id] for it in dataset.items])
@@ -50,12 +59,43 @@ def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "m
     return result
 
 
-def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDataset, model_dir: str | Path) -> EvalJournal:
+def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDataset, model_dir: str | Path,
+                 *, cache=None) -> EvalJournal:
     """The journal of the evaluation that writes `report`, resumed where one exists."""
-    header = {"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
+    header = {**({"flow_cache": str(cache)} if cache is not None else {}),"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
               "classes": list(dataset.classes), "snippets": recognizer.snippets, "crops": recognizer.crops,
               "bf16": recognizer.bf16, "device": str(recognizer.device)}
     return EvalJournal(journal_for(report), header)
+
+
+def check_cache(recognizer: Recognizer, dataset: GestureDataset, cache) -> None:
+    """The cache must hold the flow the model reads: same method, frame size and pool."""
+    from miburi.gesture.flowcache import clip_dir, read_marker
+
+    flow = recognizer.card["flow"]
+    want = {"method": flow["method"], "size": "{}x{}".format(*flow["size"]), "pool": int(flow.get("pool") or 1)}
+    for it in dataset.items:
+        m = read_marker(clip_dir(cache, it.clip_id))
+        if m is None:
+            raise MiburiError(f"{clip_dir(cache, it.clip_id)}: no extracted flow for {it.clip_id} (extract it with "
+                              f"`miburi gesture extract-flow --flow {want['method']} --out {cache}`)")
+        have = {"method": m.get("method"), "size": m.get("size"), "pool": int(m.get("pool") or 1)}
+        if have != want:
+            raise MiburiError(f"{clip_dir(cache, it.clip_id)}: cache holds {have}, the model reads {want}")
+
+
+def _one_cached(recognizer: Recognizer, it, cache) -> dict:
+    """One video from the cache: the snippets `predict` would take, their flow read, not computed."""
+    from miburi.gesture.flowcache import flow_length, read_flow_stacks
+    from miburi.gesture.tsn.sampling import eval_offsets
+
+    n = flow_length(cache, it.clip_id)
+    stacks = read_flow_stacks(cache, eval_offsets(n, recognizer.snippets, length=recognizer.length),
+                              length=recognizer.length, clip_id=it.clip_id)
+    probs, sec = recognizer.predict_stacks(stacks)
+    pred = int(np.argmax(probs))
+    return {"clip_id": it.clip_id, "label": int(it.label), "pred": pred, "confidence": float(probs[pred]),
+            "seconds": sec, "decode": 0.0, "parts": dict(recognizer.last_timing)}
 
 
 def _one_video(recognizer: Recognizer, it, warn) -> dict:
@@ -79,26 +119,27 @@ def _one_video(recognizer: Recognizer, it, warn) -> dict:
 
 
 def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict]) -> dict:
-    n = len(dataset.classes)
+    classes = list(recognizer.classes)  # labels and predictions index the model's classes
+    n = len(classes)
     confusion = np.zeros((n, n), np.int64)
     failed = [r for r in records if "failed" in r]
     ok = [r for r in records if "failed" not in r]
     for r in ok:
         confusion[r["label"], r["pred"]] += 1
     seconds, parts, decode = [r["seconds"] for r in ok], [r["parts"] for r in ok], [r["decode"] for r in ok]
-    videos = [{"clip_id": r["clip_id"], "label": dataset.classes[r["label"]], "predicted": dataset.classes[r["pred"]],
+    videos = [{"clip_id": r["clip_id"], "label": classes[r["label"]], "predicted": classes[r["pred"]],
                "confidence": r["confidence"], "seconds": r["seconds"]} for r in ok]
     done = int(confusion.sum())
     if not done:
         raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
     support = confusion.sum(axis=1)
-    per_class = {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(dataset.classes)}
+    per_class = {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(classes)}
     mean = lambda key: float(np.mean([p[key] for p in parts]))  # noqa: E731
     card = recognizer.card
     return {
         "accuracy": float(np.trace(confusion) / done), "videos": done, "failed": [r["path"] for r in failed],
-        "per_class": per_class, "support": {c: int(s) for c, s in zip(dataset.classes, support)},
-        "classes": list(dataset.classes), "confusion": confusion.tolist(),
+        "per_class": per_class, "support": {c: int(s) for c, s in zip(classes, support)},
+        "classes": classes, "confusion": confusion.tolist(),
         "seconds_per_video": float(np.mean(seconds)), "median_seconds_per_video": float(np.median(seconds)),
         "seconds_breakdown": {k: mean(k) for k in ("resize", "flow", "tsn")},
         "decode_seconds_per_video": float(np.mean(decode)),

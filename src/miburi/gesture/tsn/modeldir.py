@@ -115,6 +115,9 @@ def check_deployable(path: str | Path, card: dict) -> None:
     from miburi.flow.classical import list_classical
 
     flow = card["flow"]
+    if flow["method"] == "exact":
+        raise MiburiError(f"{path}: trained on exact (ground-truth) flow, which no method computes from frames; "
+                          "score it on a cache of exact flow (`miburi gesture eval --flow-cache DIR`)")
     if not flow.get("weights") and flow["method"] not in list_classical():
         raise MiburiError(f"{path}: trained on {flow['method']} flow, but its weights are not in the folder "
                           f"(retrain or re-export with --flow-weights)")

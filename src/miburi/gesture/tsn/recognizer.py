@@ -31,7 +31,7 @@ def _bf16(precision: str, device: torch.device) -> bool:
 
 
 class Recognizer:
-    def __init__(self, tsn: TSN, flow: torch.nn.Module, card: dict, *, crops: int = 1, snippets: int | None = None,
+    def __init__(self, tsn: TSN, flow: torch.nn.Module | None, card: dict, *, crops: int = 1, snippets: int | None = None,
                  device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16) -> None:
         if crops not in (1, 10):
             raise MiburiError(f"crops must be 1 or 10, got {crops}")
@@ -40,7 +40,8 @@ class Recognizer:
         if self.snippets < 1:
             raise MiburiError(f"snippets must be >= 1, got {self.snippets}")
         self.device = torch.device(device)
-        self.tsn, self.flow = tsn.to(self.device).eval(), flow.to(self.device).eval()
+        self.tsn = tsn.to(self.device).eval()
+        self.flow = flow.to(self.device).eval() if flow is not None else None
         if self.device.type == "cpu":  # oneDNN's convolutions in NHWC: half the TSN's time here
             self.tsn = self.tsn.to(memory_format=torch.channels_last)
         self.classes: list[str] = list(card["classes"])
@@ -50,9 +51,11 @@ class Recognizer:
         self.last_timing: dict[str, float] = {}
 
     @classmethod
-    def from_dir(cls, path: str | Path, **kw) -> "Recognizer":
+    def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "Recognizer":
+        """`with_flow=False`: for flow read from a cache (`predict_stacks`), e.g. a model trained on
+        exact flow, which no method computes from frames."""
         card = read_card(path)
-        return cls(load_tsn(path, card), load_flow(path, card), card, **kw)
+        return cls(load_tsn(path, card), load_flow(path, card) if with_flow else None, card, **kw)
 
     def _autocast(self):
         if not self.bf16:
@@ -71,6 +74,9 @@ class Recognizer:
         frames = np.asarray(frames)
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
             raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
+        if self.flow is None:
+            raise MiburiError("this recognizer was loaded without its flow method: give it flow stacks "
+                              "(predict_stacks), not frames")
         t0 = time.perf_counter()
         small = self._resize(frames)
         t1 = time.perf_counter()
@@ -78,14 +84,29 @@ class Recognizer:
             stacks = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
                                  batch=self.batch, device=self.device)
             t2 = time.perf_counter()
-            x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
-            x = x.reshape(1, -1, *x.shape[2:])
-            chunk = max(1, self.snippets)
-            scores = torch.cat([self.tsn.snippet_scores(x[:, i:i + chunk]) for i in range(0, x.shape[1], chunk)], 1)
-            probs = torch.softmax(scores.float().mean(dim=1)[0], dim=-1).cpu().numpy()
+            probs = self._classify(stacks)
         t3 = time.perf_counter()
         self.last_timing = {"resize": t1 - t0, "flow": t2 - t1, "tsn": t3 - t2, "total": t3 - t0}
-        return probs.astype(np.float32), t3 - t0
+        return probs, t3 - t0
+
+    def predict_stacks(self, stacks: torch.Tensor | np.ndarray) -> tuple[np.ndarray, float]:
+        """(N, 2L, H, W) flow stacks in px of the card's flow grid -> (probabilities, seconds)."""
+        x = torch.as_tensor(np.asarray(stacks, np.float32)).to(self.device)
+        if x.ndim != 4 or x.shape[1] != 2 * self.length:
+            raise DataError(f"flow stacks must be (N, {2 * self.length}, H, W), got {tuple(x.shape)}")
+        t0 = time.perf_counter()
+        with torch.inference_mode(), self._autocast():
+            probs = self._classify(x)
+        sec = time.perf_counter() - t0
+        self.last_timing = {"resize": 0.0, "flow": 0.0, "tsn": sec, "total": sec}
+        return probs, sec
+
+    def _classify(self, stacks: torch.Tensor) -> np.ndarray:
+        x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
+        x = x.reshape(1, -1, *x.shape[2:])
+        chunk = max(1, self.snippets)
+        scores = torch.cat([self.tsn.snippet_scores(x[:, i:i + chunk]) for i in range(0, x.shape[1], chunk)], 1)
+        return torch.softmax(scores.float().mean(dim=1)[0], dim=-1).cpu().numpy().astype(np.float32)
 
     def label(self, probs: np.ndarray) -> str:
         return self.classes[int(np.argmax(probs))]

@@ -1,0 +1,64 @@
+"""`miburi gesture oracle`: the ceiling of a generated data set, from the generator's own motion."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from miburi.cli.flow import positive_float
+from miburi.cli.gesture import SPEC_HELP
+from miburi.errors import MiburiError
+from miburi.utils.atomic import atomic_write_text
+
+
+def register(sub) -> None:
+    p = sub.add_parser("oracle", help="classify generated clips from the joint tracks they were rendered from",
+                       description="The motion oracle: a logistic regression over every joint's exact track "
+                                   "(no pixels, no flow), trained on --train and scored on --test. Its accuracy "
+                                   "on unseen people is what the generated gestures allow any recogniser. "
+                                   "Needs generated sets (ROOT/generator.json); renders nothing.")
+    p.add_argument("--train", required=True, metavar="SPEC", help=SPEC_HELP)
+    p.add_argument("--test", required=True, metavar="SPEC", help=SPEC_HELP)
+    p.add_argument("--val", metavar="SPEC", help="choose C on this set (default: C=10)")
+    p.add_argument("--C", type=positive_float, help="regularisation (inverse strength); overrides --val")
+    p.add_argument("--json", metavar="F", help="write the result (the shape of `gesture eval --json`)")
+    p.add_argument("--confusion", metavar="PNG", help="write the confusion matrix")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_oracle)
+
+
+def cmd_oracle(args) -> int:
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.oracle import DEFAULT_C, MotionOracle, choose_C, features_of, labels_in, report
+
+    if args.confusion and not args.confusion.lower().endswith(".png"):
+        raise MiburiError(f"--confusion {args.confusion}: expected a .png file")
+    t0 = time.perf_counter()
+    train, test = parse_gesture_spec(args.train), parse_gesture_spec(args.test)
+    classes = list(train.classes)
+    progress = not args.quiet
+    X, y = features_of(train, progress=progress), labels_in(train, classes)
+    Xt, yt = features_of(test, progress=progress), labels_in(test, classes)
+    C, scores = (args.C, None) if args.C else (DEFAULT_C, None)
+    if args.val and not args.C:
+        val = parse_gesture_spec(args.val)
+        C, scores = choose_C(X, y, features_of(val, progress=progress), labels_in(val, classes), classes)
+        print("validation accuracy by C: " + ", ".join(f"C={c:g} {100 * s:.1f}%" for c, s in scores.items()))
+    pred = MotionOracle(classes, C).fit(X, y).predict(Xt)
+    res = report(test, classes, yt, pred)
+    res.update({"method": "motion-oracle", "train": args.train, "test": args.test, "val": args.val, "C": C,
+                "validation": {str(k): v for k, v in (scores or {}).items()}, "train_videos": len(train),
+                "seconds": time.perf_counter() - t0})
+    if args.json:
+        atomic_write_text(args.json, json.dumps(res, indent=1) + "\n")
+    if args.confusion:
+        from miburi.gesture.train.evaluate import save_confusion_png
+
+        save_confusion_png(args.confusion, res)
+    print(f"motion oracle (C={C:g}, {len(train)} training clips): accuracy {100 * res['accuracy']:.1f}% "
+          f"({res['videos']} videos) in {res['seconds']:.1f} s")
+    for name, a in res["per_class"].items():
+        if a is not None and a < 1:
+            print(f"  {name:<16} {100 * a:5.1f}%", file=sys.stdout)
+    return 0
