@@ -243,3 +243,29 @@ def test_small_backbone_sees_a_small_blob_anywhere():
                 blobs.append(b)
         resp = (net(torch.cat(blobs)) - f0).abs().sum(dim=1)
     assert float(resp.min()) > 0.1 * float(resp.max())
+
+
+def test_order_consensus_tells_a_motion_from_its_reverse_where_the_average_cannot():
+    """pick-bag and drop-bag are near time-reverses: TSN's average is blind to the order of the
+    snippets, a classifier per segment is not (and scores N test snippets by their position)."""
+    import torch
+
+    from miburi.gesture.tsn.model import TSN
+
+    torch.manual_seed(0)
+    x = torch.randn(1, 2, 10, 32, 32)
+    rev = x.flip(1)
+    avg = TSN(3, backbone="small", segments=2, consensus="avg").eval()
+    assert torch.allclose(avg(x), avg(rev), atol=1e-6)
+    order = TSN(3, backbone="small", segments=2, consensus="order").eval()
+    torch.nn.init.normal_(order.fc.weight, 0, 1.0)
+    assert order.fc.weight.shape == (2 * 3, order.base.out_features)
+    assert not torch.allclose(order(x), order(rev), atol=1e-4)
+    # 4 evenly spaced test snippets: the first two are scored by segment 0's classifier, the rest by 1's
+    x4 = torch.randn(1, 4, 10, 32, 32)
+    feats = order.base(x4[0])
+    w, b = order.fc.weight.reshape(2, 3, -1), order.fc.bias.reshape(2, 3)
+    want = torch.stack([feats[i] @ w[i * 2 // 4].T + b[i * 2 // 4] for i in range(4)])
+    assert torch.allclose(order.snippet_scores(x4)[0], want, atol=1e-4)
+    with pytest.raises(MiburiError, match="consensus"):
+        TSN(3, backbone="small", consensus="max")

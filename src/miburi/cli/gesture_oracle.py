@@ -18,7 +18,8 @@ def register(sub) -> None:
                                    "(no pixels, no flow), trained on --train and scored on --test. Its accuracy "
                                    "on unseen people is what the generated gestures allow any recogniser. "
                                    "Needs generated sets (ROOT/generator.json); renders nothing.")
-    p.add_argument("--train", required=True, metavar="SPEC", help=SPEC_HELP)
+    p.add_argument("--train", required=True, action="append", metavar="SPEC",
+                   help=f"{SPEC_HELP}; repeat for sets of other generator seeds (their clip ids repeat)")
     p.add_argument("--test", required=True, metavar="SPEC", help=SPEC_HELP)
     p.add_argument("--val", metavar="SPEC", help="choose C on this set (default: C=10)")
     p.add_argument("--C", type=positive_float, help="regularisation (inverse strength); overrides --val")
@@ -35,10 +36,14 @@ def cmd_oracle(args) -> int:
     if args.confusion and not args.confusion.lower().endswith(".png"):
         raise MiburiError(f"--confusion {args.confusion}: expected a .png file")
     t0 = time.perf_counter()
-    train, test = parse_gesture_spec(args.train), parse_gesture_spec(args.test)
-    classes = list(train.classes)
+    import numpy as np
+
+    trains, test = [parse_gesture_spec(t) for t in args.train], parse_gesture_spec(args.test)
+    classes = list(trains[0].classes)
+    classes += [c for t in trains[1:] for c in t.classes if c not in classes]
     progress = not args.quiet
-    X, y = features_of(train, progress=progress), labels_in(train, classes)
+    X = np.concatenate([features_of(t, progress=progress) for t in trains])
+    y = np.concatenate([labels_in(t, classes) for t in trains])
     Xt, yt = features_of(test, progress=progress), labels_in(test, classes)
     C, scores = (args.C, None) if args.C else (DEFAULT_C, None)
     if args.val and not args.C:
@@ -47,8 +52,8 @@ def cmd_oracle(args) -> int:
         print("validation accuracy by C: " + ", ".join(f"C={c:g} {100 * s:.1f}%" for c, s in scores.items()))
     pred = MotionOracle(classes, C).fit(X, y).predict(Xt)
     res = report(test, classes, yt, pred)
-    res.update({"method": "motion-oracle", "train": args.train, "test": args.test, "val": args.val, "C": C,
-                "validation": {str(k): v for k, v in (scores or {}).items()}, "train_videos": len(train),
+    res.update({"method": "motion-oracle", "train": "+".join(args.train), "test": args.test, "val": args.val, "C": C,
+                "validation": {str(k): v for k, v in (scores or {}).items()}, "train_videos": len(y),
                 "seconds": time.perf_counter() - t0})
     if args.json:
         atomic_write_text(args.json, json.dumps(res, indent=1) + "\n")
@@ -56,7 +61,7 @@ def cmd_oracle(args) -> int:
         from miburi.gesture.train.evaluate import save_confusion_png
 
         save_confusion_png(args.confusion, res)
-    print(f"motion oracle (C={C:g}, {len(train)} training clips): accuracy {100 * res['accuracy']:.1f}% "
+    print(f"motion oracle (C={C:g}, {len(y)} training clips): accuracy {100 * res['accuracy']:.1f}% "
           f"({res['videos']} videos) in {res['seconds']:.1f} s")
     for name, a in res["per_class"].items():
         if a is not None and a < 1:

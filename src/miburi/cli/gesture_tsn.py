@@ -41,6 +41,9 @@ _TRAIN_FLAGS = [
     ("--input-size", "input_size", dict(type=_positive_int, help="crop side (default 224 bninception, 112 small)")),
     ("--end-to-end", "end_to_end", dict(action="store_const", const=True,
                                         help="train the flow network with TSN (gradients flow into it)")),
+    ("--consensus", "consensus", dict(choices=["avg", "order"],
+                                      help="avg: TSN's average of the snippet scores (default); order: a classifier "
+                                           "per segment, so the order of motions counts (pick vs drop)")),
     ("--dropout", "dropout", dict(type=float, help="dropout before the classifier (default 0.7, TSN's)")),
     ("--steps", "steps", dict(type=_positive_int, help="optimizer steps")),
     ("--epochs", "epochs", dict(type=positive_float, help="passes over the training videos (default 80)")),

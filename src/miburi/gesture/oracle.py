@@ -61,8 +61,15 @@ def motion_features(spec, *, steps: int = STEPS) -> np.ndarray:
     """Positions and velocities of every track over the gesture interval, flattened."""
     from miburi.gesture.synth.motion import perform, trajectories
 
+    from miburi.gesture.synth.motion import TRACKS
+
     perf = perform(spec)
-    tracks = trajectories(perf, spec.size)  # (T, J, 2)
+    tracks = trajectories(perf, spec.size)  # (T, J, 2), relative to the rest pelvis
+    # the pose in the body's own frame (every joint relative to the pelvis now) and, apart, where
+    # the body goes: walking sideways then moves one track, not all of them like a reach would
+    pelvis = tracks[:, TRACKS.index("torso")].copy()
+    tracks = tracks - pelvis[:, None]
+    tracks[:, TRACKS.index("torso")] = pelvis
     q = np.linspace(perf.act.start, perf.act.end, steps)
     pos = np.stack([np.interp(q, perf.times, tracks[:, j, c]) for j in range(tracks.shape[1]) for c in (0, 1)], 1)
     vel = np.gradient(pos, axis=0) * steps

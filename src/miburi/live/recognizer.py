@@ -76,7 +76,7 @@ class SnippetRecognizer:
         def score(x: torch.Tensor) -> torch.Tensor:
             crops = test_transform(x.to(rec.device), rec.input_size, crops=rec.crops)  # (crops, N, 2L, S, S)
             with autocast():
-                return rec.tsn.snippet_scores(crops.reshape(1, -1, *crops.shape[2:]))[0]
+                return rec.tsn.snippet_scores(crops).mean(dim=0)  # (N, C): each crop's snippets in order
 
         return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length,
                    snippets=rec.snippets, flow=rec.flow)

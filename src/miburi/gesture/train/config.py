@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from miburi.errors import MiburiError
-from miburi.gesture.tsn.model import BACKBONES, DEFAULT_INPUT
+from miburi.gesture.tsn.model import BACKBONES, CONSENSUS, DEFAULT_INPUT
 
 CACHE_PREFIX = "cache:"
 OPTIMIZERS = ("sgd", "adam")
@@ -19,7 +19,7 @@ CLIP_GRAD = 20.0  # TSN's gradient-norm clip for the flow branch
 # settings that decide the model, the data order or the optimisation: fixed once a run started
 FIXED_ON_RESUME = ("dataset", "flow", "flow_weights", "flow_size", "flow_pool", "backbone", "segments", "length", "input_size", "dropout",
                    "end_to_end", "batch", "lr", "flow_lr", "optimizer", "weight_decay", "seed", "partial_bn",
-                   "rgb_weights", "flow_loss", "init")
+                   "rgb_weights", "flow_loss", "init", "consensus")
 DEFAULT_FLOW_SIZE = {"bninception": (340, 256), "small": (170, 128)}  # (W, H), TSN's 340x256 or half
 
 
@@ -37,6 +37,7 @@ class TSNTrainConfig:
     input_size: int | None = None  # None: the backbone's default (224 / 112)
     end_to_end: bool = False
     dropout: float = 0.7  # TSN's, before the classifier
+    consensus: str = "avg"  # TSN's average, or "order": a classifier per segment (gesture.tsn.model)
     steps: int | None = None
     epochs: float | None = None
     batch: int = 8
@@ -60,6 +61,8 @@ class TSNTrainConfig:
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise MiburiError(f"--backbone must be one of {', '.join(BACKBONES)}, got {self.backbone!r}")
+        if self.consensus not in CONSENSUS:
+            raise MiburiError(f"--consensus must be one of {', '.join(CONSENSUS)}, got {self.consensus!r}")
         if self.optimizer not in OPTIMIZERS:
             raise MiburiError(f"--optimizer must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
         if self.partial_bn not in ("auto", "on", "off"):

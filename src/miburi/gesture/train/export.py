@@ -29,10 +29,11 @@ def flow_record(cfg: TSNTrainConfig, *, method: str, width: float | None, size: 
 def export_model(out: str | Path, *, cfg: TSNTrainConfig, ckpt: dict, classes: list[str], flow: dict,
                  flow_net: torch.nn.Module | None, flow_card: dict | None) -> dict:
     """Write DIR/model.safetensors, DIR/card.json and (for a network) DIR/flow.safetensors."""
-    tsn = TSN(len(classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length)
+    tsn = TSN(len(classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length, consensus=cfg.consensus)
     tsn.load_state_dict(ckpt["tsn"])
     card = {
         "classes": list(classes), "backbone": cfg.backbone, "segments": cfg.segments, "length": cfg.length,
+        "consensus": cfg.consensus,
         "input_size": cfg.input_size, "test_snippets": TEST_SNIPPETS, "flow": flow,
         "input": {"camera": "affine", "train_scales": list(SCALES), "train_positions": "inner",
                   "values": "clip(f, +-20 px) * 255/40, px of the flow size"},

@@ -84,9 +84,11 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
     card = read_card(cfg.init)
     if list(card["classes"]) != list(classes):
         raise MiburiError(f"{cfg.init}: --init model has classes {card['classes']}, {cfg.dataset} has {list(classes)}")
-    if (card["backbone"], int(card["length"])) != (cfg.backbone, cfg.length):
-        raise MiburiError(f"{cfg.init}: --init model is a {card['backbone']} TSN of {card['length']}-field stacks, "
-                          f"this run trains a {cfg.backbone} TSN of {cfg.length}")
+    have = (card["backbone"], int(card["length"]), card.get("consensus", "avg"))
+    if have != (cfg.backbone, cfg.length, cfg.consensus) or (cfg.consensus == "order" and int(card["segments"]) != cfg.segments):
+        raise MiburiError(f"{cfg.init}: --init model is a {have[0]} TSN of {have[1]}-field stacks with {have[2]} "
+                          f"consensus over {card['segments']} segments, this run trains a {cfg.backbone} TSN of "
+                          f"{cfg.length} with {cfg.consensus} consensus over {cfg.segments}")
     tsn.load_state_dict(load_tsn(cfg.init, card).state_dict())
 
 
@@ -121,7 +123,7 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
 
     torch.manual_seed(cfg.seed)  # the initial weights
     tsn = TSN(len(dataset.classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length,
-              dropout=cfg.dropout)
+              dropout=cfg.dropout, consensus=cfg.consensus)
     if cfg.rgb_weights and not ckpt:
         tsn.init_from_rgb(load_state(cfg.rgb_weights))
     if cfg.init and not ckpt:

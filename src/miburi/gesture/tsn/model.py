@@ -2,7 +2,11 @@
 
 A video is K snippets, each a stack of `length` flow fields (2*length channels, x1,y1,x2,y2,...);
 one backbone scores every snippet and the scores are averaged (the segmental consensus), so a
-video costs K forward passes and the label supervises the whole clip, not one snippet. TSN's
+video costs K forward passes and the label supervises the whole clip, not one snippet.
+TSN's average is blind to order (pick-bag and drop-bag are near time-reverses), so
+`consensus="order"` gives each of the K segments its own classifier: a snippet is scored by the
+classifier of the segment it falls in (by its position among the N evenly spaced snippets),
+then the scores are averaged as before — the average consensus is the case of K equal ones. TSN's
 three tricks against over-fitting a small set are here: dropout 0.7 before the classifier,
 partial BN, and cross-modality initialisation of the first conv from RGB weights.
 """
@@ -21,6 +25,7 @@ BACKBONES = {"bninception": BNInception, "small": SmallFlowNet}
 # TSN's input side per backbone; the small one trades resolution for CPU speed
 DEFAULT_INPUT = {"bninception": 224, "small": 112}
 DROPOUT = 0.7
+CONSENSUS = ("avg", "order")
 
 
 def create_backbone(name: str, in_channels: int) -> nn.Module:
@@ -33,17 +38,20 @@ class TSN(nn.Module):
     """forward(x (B, K, 2L, H, W)) -> consensus logits (B, classes); `predict` adds the softmax."""
 
     def __init__(self, num_classes: int, *, backbone: str = "bninception", segments: int = 3, length: int = 5,
-                 dropout: float = DROPOUT, partial_bn: bool = False) -> None:
+                 dropout: float = DROPOUT, partial_bn: bool = False, consensus: str = "avg") -> None:
         super().__init__()
         if num_classes < 2:
             raise MiburiError(f"TSN needs at least 2 classes, got {num_classes}")
         if segments < 1 or length < 1:
             raise MiburiError(f"segments and length must be >= 1, got {segments} and {length}")
+        if consensus not in CONSENSUS:
+            raise MiburiError(f"consensus must be one of {', '.join(CONSENSUS)}, got {consensus!r}")
         self.backbone_name, self.segments, self.length = backbone, int(segments), int(length)
-        self.num_classes = int(num_classes)
+        self.num_classes, self.consensus = int(num_classes), consensus
         self.base = create_backbone(backbone, 2 * self.length)
         self.dropout = nn.Dropout(p=dropout)
-        self.fc = nn.Linear(self.base.out_features, self.num_classes)
+        heads = self.segments if consensus == "order" else 1
+        self.fc = nn.Linear(self.base.out_features, heads * self.num_classes)
         nn.init.normal_(self.fc.weight, 0, 0.001)  # TSN's init of the new classifier
         nn.init.zeros_(self.fc.bias)
         self.partial_bn = bool(partial_bn)
@@ -53,12 +61,17 @@ class TSN(nn.Module):
         return 2 * self.length
 
     def snippet_scores(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, N, 2L, H, W) -> per-snippet logits (B, N, classes), N snippets of any number."""
+        """(B, N, 2L, H, W) -> per-snippet logits (B, N, classes), N snippets of any number,
+        in temporal order (evenly spaced over the clip, as TSN samples them)."""
         b, n = x.shape[:2]
         if x.ndim != 5 or x.shape[2] != self.in_channels:
             raise ValueError(f"expected (B, N, {self.in_channels}, H, W), got {tuple(x.shape)}")
         feats = self.base(x.reshape(b * n, *x.shape[2:]))
-        return self.fc(self.dropout(feats)).reshape(b, n, -1)
+        scores = self.fc(self.dropout(feats)).reshape(b, n, -1, self.num_classes)
+        if self.consensus == "avg":
+            return scores[:, :, 0]
+        segment = torch.div(torch.arange(n, device=x.device) * self.segments, n, rounding_mode="floor")
+        return scores[:, torch.arange(n, device=x.device), segment]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.snippet_scores(x).mean(dim=1)

@@ -88,7 +88,7 @@ def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
     d = Path(path)
     card = card or read_card(d)
     tsn = TSN(len(card["classes"]), backbone=card["backbone"], segments=int(card["segments"]),
-              length=int(card["length"]))
+              length=int(card["length"]), consensus=card.get("consensus", "avg"))
     missing, unexpected = tsn.load_state_dict(load_state(d / MODEL), strict=False)
     if missing or unexpected:
         raise MiburiError(f"{d / MODEL}: weights do not fit a {card['backbone']} TSN with {len(card['classes'])} "

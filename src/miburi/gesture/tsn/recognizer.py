@@ -103,10 +103,8 @@ class Recognizer:
 
     def _classify(self, stacks: torch.Tensor) -> np.ndarray:
         x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
-        x = x.reshape(1, -1, *x.shape[2:])
-        chunk = max(1, self.snippets)
-        scores = torch.cat([self.tsn.snippet_scores(x[:, i:i + chunk]) for i in range(0, x.shape[1], chunk)], 1)
-        return torch.softmax(scores.float().mean(dim=1)[0], dim=-1).cpu().numpy().astype(np.float32)
+        scores = self.tsn.snippet_scores(x)  # each crop's N snippets in order (an order consensus needs it)
+        return torch.softmax(scores.float().mean(dim=(0, 1)), dim=-1).cpu().numpy().astype(np.float32)
 
     def label(self, probs: np.ndarray) -> str:
         return self.classes[int(np.argmax(probs))]

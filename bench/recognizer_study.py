@@ -1,0 +1,185 @@
+"""The recognizer study of issue "Recognition that learns": one lever at a time, each scored on the
+same four sets and tested against the current model (exact McNemar) on people no run trained on.
+
+    .venv/bin/python bench/recognizer_study.py --runs dropout-0.2,scale-pretrain --threads 1
+    .venv/bin/python bench/recognizer_study.py --report-only
+
+Every run is `miburi gesture train` (resumes: `--resume` when its folder holds a checkpoint) and
+then `miburi gesture eval --flow-cache` on the DIS-medium caches (the flow `miburi run` computes,
+read instead of recomputed: TSN time only). Sets: the training clips in eval mode (does it fit?),
+the held-out repetition (protocol test), the validation people (generator seed 2: settings are
+chosen here) and the unseen people (seed 1: reported, never used to choose). A run's record goes
+to docs/records/recognizer/<run>.json (runs/ does not outlive the machine); --report-only writes
+docs/results_recognizer.md from the records alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "docs" / "records" / "recognizer"
+REPORT = ROOT / "docs" / "results_recognizer.md"
+RUNS_DIR = ROOT / "runs" / "recognizer"
+BEGIN, END = "<!-- recognizer-results:begin -->", "<!-- recognizer-results:end -->"
+DATA = "data/miburi_v2_320"
+CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2"}  # + _seed1, _seed2, _s100
+SETS = {  # name -> (data set spec, cache suffix)
+    "train": (f"miburi:{DATA}:train", ""),
+    "rep4": (f"miburi:{DATA}:test", ""),
+    "val": (f"miburi:{DATA}_seed2:all", "_seed2"),
+    "unseen": (f"miburi:{DATA}_seed1:all", "_seed1"),
+}
+PRETRAIN = (f"miburi:{DATA}_seed100:all", "_s100")  # 40 more people (generator seed 100)
+BASE = ["--backbone", "small", "--optimizer", "adam"]
+
+
+@dataclass(frozen=True)
+class Run:
+    change: str  # against the shipped model
+    flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
+    data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only)
+    flow: str = "dis"  # dis | exact
+    kind: str = "tsn"  # tsn | shipped | oracle
+
+
+RUNS: dict[str, Run] = {
+    "shipped": Run("the current model (models/gesture: dropout 0.7, 80 epochs, 12 people)", kind="shipped"),
+    "oracle-12": Run("motion oracle: the generator's joint tracks, the protocol's 12 people", kind="oracle"),
+    "oracle-52": Run("motion oracle, 40 more people (seed 100)", kind="oracle", data="both"),
+    "exact": Run("exact flow instead of DIS-medium (dropout 0.2, 200 epochs)",
+                 BASE + ["--epochs", "200", "--dropout", "0.2"], flow="exact"),
+    "dropout-0.2": Run("dropout 0.7 -> 0.2", BASE + ["--epochs", "80", "--dropout", "0.2"]),
+    "segments-7": Run("dropout 0.2, K = 3 -> 7 segments in training", BASE + ["--epochs", "80", "--dropout", "0.2",
+                                                                            "--segments", "7"]),
+    "order": Run("dropout 0.2, order-aware consensus (a classifier per segment)",
+                 BASE + ["--epochs", "80", "--dropout", "0.2", "--consensus", "order"]),
+    "pretrain-40": Run("pretrained on 40 more generated people (seed 100; 20 epochs, dropout 0.2)",
+                       BASE + ["--epochs", "20", "--dropout", "0.2"], data="pretrain"),
+    "scale-ft": Run("pretrain-40, then fine-tuned on the protocol's 12 people (40 epochs, lr 3e-4)",
+                    BASE + ["--epochs", "40", "--dropout", "0.2", "--lr", "3e-4", "--init", "runs/recognizer/pretrain-40"]),
+}
+
+
+def sh(cmd: list[str], threads: int) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+    print("+", " ".join(cmd), file=sys.stderr, flush=True)
+    subprocess.run(cmd, check=True, cwd=ROOT, env=env)
+
+
+def model_dir(run: str) -> Path:
+    return ROOT / "models" / "gesture" if RUNS[run].kind == "shipped" else RUNS_DIR / run
+
+
+def train(run: str, threads: int) -> None:
+    r = RUNS[run]
+    out = model_dir(run)
+    if r.kind != "tsn" or (out / "card.json").exists():
+        return
+    spec, suffix = PRETRAIN if r.data == "pretrain" else SETS["train"]
+    resume = ["--resume"] if (out / "train" / "last.ckpt").exists() else []
+    sh([".venv/bin/miburi", "gesture", "train", "--dataset", spec, "--flow", f"cache:{CACHES[r.flow]}{suffix}", *r.flags,
+        "--out", str(out), "--quiet", *resume], threads)
+
+
+def evaluate(run: str, threads: int) -> dict:
+    r = RUNS[run]
+    res = {}
+    for name, (spec, suffix) in SETS.items():
+        out = RUNS_DIR / run / "eval" / f"{name}.json"
+        if not out.exists():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            if r.kind == "oracle":
+                extra = ["--train", PRETRAIN[0]] if r.data == "both" else []
+                sh([".venv/bin/miburi", "gesture", "oracle", "--train", SETS["train"][0], *extra, "--val", SETS["val"][0],
+                    "--test", spec, "--json", str(out), "--quiet"], threads)
+            else:
+                sh([".venv/bin/miburi", "gesture", "eval", "--dataset", spec, "--checkpoint", str(model_dir(run)),
+                    "--flow-cache", f"{CACHES[r.flow]}{suffix}", "--json", str(out), "--quiet"], threads)
+        res[name] = json.loads(out.read_text())
+    return res
+
+
+def save(run: str, evals: dict) -> dict:
+    from miburi.flow.train.export import cpu_name
+    from miburi.gesture.compare import per_clip
+    from miburi.utils.atomic import atomic_write_text
+
+    r = RUNS[run]
+    card = json.loads((model_dir(run) / "card.json").read_text()) if r.kind != "oracle" else {}
+    rec = {"run": run, "change": r.change, "kind": r.kind, "flow": r.flow, "flags": r.flags,
+           "trained_on": card.get("dataset") or evals["unseen"].get("train"),
+           "steps": card.get("steps"), "dropout": card.get("dropout"), "lr": card.get("lr"),
+           "train_seconds": card.get("train_seconds"), "init": card.get("init"),
+           "date": dt.date.today().isoformat(), "machine": f"{cpu_name()}, {os.cpu_count()} cores",
+           "sets": {name: {"dataset": e["dataset"], "accuracy": e["accuracy"], "videos": e["videos"],
+                           "per_class": e["per_class"],
+                           "correct": per_clip(e, where=f"{run}/{name}")} for name, e in evals.items()}}
+    RECORDS.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(RECORDS / f"{run}.json", json.dumps(rec, indent=1) + "\n")
+    return rec
+
+
+def report() -> str:
+    from miburi.gesture.compare import compare
+    from miburi.utils.atomic import atomic_write_text
+
+    recs = {p.stem: json.loads(p.read_text()) for p in sorted(RECORDS.glob("*.json"))}
+    order = [r for r in RUNS if r in recs] + sorted(set(recs) - set(RUNS))
+    base = recs.get("shipped")
+    lines = ["# Recognizer study (issue \"Recognition that learns\")", "",
+             "Made by `.venv/bin/python bench/recognizer_study.py --report-only` from docs/records/recognizer/. "
+             "TSN/small over DIS-medium flow (320x240, pooled by 2), 25 snippets, 1 crop, flow read from caches. "
+             "Sets: train = the 396 training clips in eval mode; rep 4 = their held-out repetition; "
+             "val = 66 clips of 6 new people (generator seed 2, where settings are chosen); unseen = 132 clips of 6 "
+             "other people (seed 1, reported only). p: exact McNemar against the shipped model on the same clips.", "",
+             "| run | change | train | rep 4 | val | unseen | p (val) | p (unseen) | steps | date, machine |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in order:
+        rec = recs[r]
+        s = rec["sets"]
+        acc = lambda k: f"{100 * s[k]['accuracy']:.1f} %" if k in s else "-"  # noqa: E731
+        p = {}
+        for k in ("val", "unseen"):
+            if base and r != "shipped" and k in s and k in base["sets"]:
+                c = compare(s[k]["correct"], base["sets"][k]["correct"])
+                p[k] = f"{c.p:.3f} ({c.wins}/{c.losses})"
+        lines.append(f"| {r} | {rec['change']} | {acc('train')} | {acc('rep4')} | {acc('val')} | {acc('unseen')} | "
+                     f"{p.get('val', '-')} | {p.get('unseen', '-')} | {rec.get('steps') or '-'} | "
+                     f"{rec['date']}, {rec['machine']} |")
+    lines += ["", "(w/l): clips the run gets right and the shipped model wrong / the reverse.", ""]
+    text = "\n".join(lines)
+    atomic_write_text(REPORT, text)
+    results = ROOT / "docs" / "results.md"  # the same table inside results.md, between its markers
+    doc = results.read_text()
+    if BEGIN in doc and END in doc:
+        head, rest = doc.split(BEGIN, 1)
+        atomic_write_text(results, head + BEGIN + "\n\n" + "\n".join(lines[2:]) + "\n" + END + rest.split(END, 1)[1])
+    return text
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", default=",".join(RUNS), help=f"comma-separated, of: {', '.join(RUNS)}")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--report-only", action="store_true")
+    a = p.parse_args(argv)
+    if not a.report_only:
+        for run in [r.strip() for r in a.runs.split(",") if r.strip()]:
+            if run not in RUNS:
+                raise SystemExit(f"unknown run {run!r}; known: {', '.join(RUNS)}")
+            train(run, a.threads)
+            save(run, evaluate(run, a.threads))
+    print(report())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
