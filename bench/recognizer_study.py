@@ -54,17 +54,19 @@ RUNS: dict[str, Run] = {
     "shipped": Run("the current model (models/gesture: dropout 0.7, 80 epochs, 12 people)", kind="shipped"),
     "oracle-12": Run("motion oracle: the generator's joint tracks, the protocol's 12 people", kind="oracle"),
     "oracle-52": Run("motion oracle, 40 more people (seed 100)", kind="oracle", data="both"),
-    "exact": Run("exact flow instead of DIS-medium (dropout 0.2, 200 epochs)",
-                 BASE + ["--epochs", "200", "--dropout", "0.2"], flow="exact"),
+    "exact": Run("segments-7 over exact flow instead of DIS-medium (the ceiling of TSN over flow)",
+                 BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="exact"),
     "dropout-0.2": Run("dropout 0.7 -> 0.2", BASE + ["--epochs", "80", "--dropout", "0.2"]),
     "segments-7": Run("dropout 0.2, K = 3 -> 7 segments in training", BASE + ["--epochs", "80", "--dropout", "0.2",
                                                                             "--segments", "7"]),
     "order": Run("dropout 0.2, order-aware consensus (a classifier per segment)",
                  BASE + ["--epochs", "80", "--dropout", "0.2", "--consensus", "order"]),
-    "pretrain-40": Run("pretrained on 40 more generated people (seed 100; 20 epochs, dropout 0.2)",
-                       BASE + ["--epochs", "20", "--dropout", "0.2"], data="pretrain"),
-    "scale-ft": Run("pretrain-40, then fine-tuned on the protocol's 12 people (40 epochs, lr 3e-4)",
-                    BASE + ["--epochs", "40", "--dropout", "0.2", "--lr", "3e-4", "--init", "runs/recognizer/pretrain-40"]),
+    "pretrain-40": Run("segments-7 on 40 more generated people instead (seed 100; 15 epochs)",
+                       BASE + ["--epochs", "15", "--dropout", "0.2", "--segments", "7"], data="pretrain"),
+    "scale-ft": Run("segments-7, pretrained on 40 more people (pretrain-40), then fine-tuned on the protocol's 12 "
+                    "(40 epochs, lr 3e-4)",
+                    BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
+                            "--init", "runs/recognizer/pretrain-40"]),
 }
 
 
@@ -155,6 +157,13 @@ def report() -> str:
                      f"{p.get('val', '-')} | {p.get('unseen', '-')} | {rec.get('steps') or '-'} | "
                      f"{rec['date']}, {rec['machine']} |")
     lines += ["", "(w/l): clips the run gets right and the shipped model wrong / the reverse.", ""]
+    classes = list(next(iter(recs.values()))["sets"]["unseen"]["per_class"]) if recs else []
+    lines += ["Per class on the unseen people (%):", "",
+              "| run | " + " | ".join(classes) + " |", "|---|" + "---:|" * len(classes)]
+    for r in order:
+        pc = recs[r]["sets"].get("unseen", {}).get("per_class", {})
+        lines.append(f"| {r} | " + " | ".join("-" if pc.get(c) is None else f"{100 * pc[c]:.0f}" for c in classes) + " |")
+    lines.append("")
     text = "\n".join(lines)
     atomic_write_text(REPORT, text)
     results = ROOT / "docs" / "results.md"  # the same table inside results.md, between its markers

@@ -23,6 +23,7 @@ def main(argv=None) -> int:
     p.add_argument("--model", required=True)
     p.add_argument("--test", required=True, help="eval JSON on the held-out repetition")
     p.add_argument("--unseen", required=True, help="eval JSON on a set of unseen people")
+    p.add_argument("--train-eval", help="eval JSON on the training clips (eval mode: does the model fit?)")
     p.add_argument("--out", default=str(REPO / "models" / "gesture"))
     p.add_argument("--command", default="", help="the commands that trained and evaluated it, for the card")
     a = p.parse_args(argv)
@@ -42,16 +43,22 @@ def main(argv=None) -> int:
     per_class = "\n".join(f"| {c} | {100 * test['per_class'][c]:.0f} | {100 * unseen['per_class'][c]:.0f} |"
                           for c in card["classes"] if test["per_class"].get(c) is not None
                           and unseen["per_class"].get(c) is not None)
+    fit = ""
+    if a.train_eval:
+        tr = json.loads(Path(a.train_eval).read_text())
+        fit = (f"\n- **Fit**: {100 * tr['accuracy']:.1f} % of the {tr['videos']} training videos in eval mode "
+               f"(`{tr['dataset']}`, the test pipeline: 25 snippets, centre crop).")
+    consensus = card.get("consensus", "avg")
     text = f"""# Shipped gesture model (models/gesture)
 
 TSN ({card['backbone']} backbone, {card['params']['tsn']:,} parameters, K={card['segments']}, {card['input_size']} px crops,
-{card['test_snippets']} snippets at test) over **{flow['method']}** flow computed at {flow['size'][0]}x{flow['size'][1]}
+{card['test_snippets']} snippets at test, {consensus} consensus) over **{flow['method']}** flow computed at {flow['size'][0]}x{flow['size'][1]}
 and pooled by {flow.get('pool', 1)}; camera motion removed by a robust affine fit. Folder size {size_mb:.1f} MB.
 The default of `miburi run`, `miburi demo` and `miburi gesture eval`.
 
 - Trained on `{card['dataset']}` for {card['steps']} steps ({card['optimizer']}, lr {card['lr']}, batch {card['batch']},
   dropout {card['dropout']}, seed {card['seed']}); train accuracy at the end {100 * (card.get('train_accuracy') or 0):.0f} %
-  (with augmentation and dropout on).
+  (with augmentation and dropout on){(", starting from " + str(card['init'])) if card.get('init') else ""}.{fit}
 - **Held-out repetition** (`{test['dataset']}`, same people): **{100 * test['accuracy']:.1f} %** of {test['videos']} videos,
   {test['seconds_per_video']:.2f} s per video (flow + TSN; 1 process, 2-core CPU).
 - **Unseen people** (`{unseen['dataset']}`, another generator seed): **{100 * unseen['accuracy']:.1f} %** of
