@@ -59,9 +59,7 @@ def clip_specs(dataset: GestureDataset) -> list:
 
 def motion_features(spec, *, steps: int = STEPS) -> np.ndarray:
     """Positions and velocities of every track over the gesture interval, flattened."""
-    from miburi.gesture.synth.motion import perform, trajectories
-
-    from miburi.gesture.synth.motion import TRACKS
+    from miburi.gesture.synth.motion import TRACKS, perform, trajectories
 
     perf = perform(spec)
     tracks = trajectories(perf, spec.size)  # (T, J, 2), relative to the rest pelvis

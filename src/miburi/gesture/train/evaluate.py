@@ -62,9 +62,11 @@ def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "m
 def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDataset, model_dir: str | Path,
                  *, cache=None) -> EvalJournal:
     """The journal of the evaluation that writes `report`, resumed where one exists."""
-    header = {**({"flow_cache": str(cache)} if cache is not None else {}),"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
+    header = {"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
               "classes": list(dataset.classes), "snippets": recognizer.snippets, "crops": recognizer.crops,
               "bf16": recognizer.bf16, "device": str(recognizer.device)}
+    if cache is not None:  # flow read from a cache is another evaluation than flow computed
+        header["flow_cache"] = str(cache)
     return EvalJournal(journal_for(report), header)
 
 
