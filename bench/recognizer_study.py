@@ -67,6 +67,10 @@ RUNS: dict[str, Run] = {
                     "(40 epochs, lr 3e-4)",
                     BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
                             "--init", "runs/recognizer/pretrain-40"]),
+    "scale-ft-order": Run("scale-ft with the order-aware consensus (each segment's classifier starts as "
+                          "pretrain-40's)",
+                          BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
+                                  "--consensus", "order", "--init", "runs/recognizer/pretrain-40"]),
 }
 
 

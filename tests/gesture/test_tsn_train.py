@@ -359,3 +359,18 @@ def test_exact_flow_cache_trains_and_scores_a_model_on_a_subset_of_its_classes(g
     assert main(["gesture", "eval", "--dataset", f"folder:{sub}", "--checkpoint", str(out), "--flow-cache",
                  str(empty), "--quiet"]) == 2
     assert "no extracted flow" in capsys.readouterr().err
+
+
+def test_an_average_consensus_model_starts_an_order_consensus_run_as_the_same_function(cached, tmp_path):
+    first = tmp_path / "avg"
+    train(_cfg(cached, first, steps=10))
+    out = tmp_path / "order"
+    train(_cfg(cached, out, steps=1, lr=1e-12, init=str(first), consensus="order"))
+    a, b = load_tsn(first), load_tsn(out)
+    assert b.consensus == "order" and b.fc.weight.shape[0] == 3 * a.fc.weight.shape[0]
+    # each segment's classifier is the average model's (a negligible step moved BN statistics only)
+    for k in range(3):
+        assert torch.allclose(b.fc.weight.reshape(3, 3, -1)[k], a.fc.weight, atol=1e-6)
+        assert torch.allclose(b.fc.bias.reshape(3, 3)[k], a.fc.bias, atol=1e-6)
+    with pytest.raises(MiburiError, match="consensus"):  # the other way has no one classifier to start from
+        train(_cfg(cached, tmp_path / "back", steps=1, init=str(out)))

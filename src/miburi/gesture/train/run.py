@@ -85,11 +85,19 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
     if list(card["classes"]) != list(classes):
         raise MiburiError(f"{cfg.init}: --init model has classes {card['classes']}, {cfg.dataset} has {list(classes)}")
     have = (card["backbone"], int(card["length"]), card.get("consensus", "avg"))
-    if have != (cfg.backbone, cfg.length, cfg.consensus) or (cfg.consensus == "order" and int(card["segments"]) != cfg.segments):
+    # an average-consensus model starts an order-consensus one: each segment's classifier begins
+    # as the shared one, the same function, and fine-tuning lets them differ
+    widen = have[2] == "avg" and cfg.consensus == "order"
+    same_head = have[2] == cfg.consensus and (cfg.consensus == "avg" or int(card["segments"]) == cfg.segments)
+    if have[:2] != (cfg.backbone, cfg.length) or not (same_head or widen):
         raise MiburiError(f"{cfg.init}: --init model is a {have[0]} TSN of {have[1]}-field stacks with {have[2]} "
                           f"consensus over {card['segments']} segments, this run trains a {cfg.backbone} TSN of "
                           f"{cfg.length} with {cfg.consensus} consensus over {cfg.segments}")
-    tsn.load_state_dict(load_tsn(cfg.init, card).state_dict())
+    state = load_tsn(cfg.init, card).state_dict()
+    if widen:
+        state["fc.weight"] = state["fc.weight"].repeat(cfg.segments, 1)
+        state["fc.bias"] = state["fc.bias"].repeat(cfg.segments)
+    tsn.load_state_dict(state)
 
 
 def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | None = None) -> dict:
