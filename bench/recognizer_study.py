@@ -37,6 +37,10 @@ SETS = {  # name -> (data set spec, cache suffix)
     "val": (f"miburi:{DATA}_seed2:all", "_seed2"),
     "unseen": (f"miburi:{DATA}_seed1:all", "_seed1"),
 }
+# the camera-resolution check (seed 3): the same people rendered at the camera's 640x480 (flow at
+# 320x240 after `miburi run`'s resize) and at the training size; DIS-medium caches only
+CAMERA_SETS = {"cam640": ("miburi:data/miburi_v2_640_seed3:all", "data/cache_v2/dism320p2_r640_seed3"),
+               "cam320": ("miburi:data/miburi_v2_320_seed3:all", "data/cache_v2/dism320p2_r320_seed3")}
 PRETRAIN = (f"miburi:{DATA}_seed100:all", "_s100")  # 40 more people (generator seed 100)
 BASE = ["--backbone", "small", "--optimizer", "adam"]
 
@@ -48,6 +52,7 @@ class Run:
     data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only)
     flow: str = "dis"  # dis | exact
     kind: str = "tsn"  # tsn | shipped | oracle
+    base: str | None = None  # the run this one changes one lever of (its own paired test)
 
 
 RUNS: dict[str, Run] = {
@@ -55,22 +60,24 @@ RUNS: dict[str, Run] = {
     "oracle-12": Run("motion oracle: the generator's joint tracks, the protocol's 12 people", kind="oracle"),
     "oracle-52": Run("motion oracle, 40 more people (seed 100)", kind="oracle", data="both"),
     "exact": Run("segments-7 over exact flow instead of DIS-medium (the ceiling of TSN over flow)",
-                 BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="exact"),
-    "dropout-0.2": Run("dropout 0.7 -> 0.2", BASE + ["--epochs", "80", "--dropout", "0.2"]),
-    "segments-7": Run("dropout 0.2, K = 3 -> 7 segments in training", BASE + ["--epochs", "80", "--dropout", "0.2",
-                                                                            "--segments", "7"]),
+                 BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="exact", base="segments-7"),
+    "dropout-0.2": Run("dropout 0.7 -> 0.2", BASE + ["--epochs", "80", "--dropout", "0.2"], base="shipped"),
+    "segments-7": Run("dropout 0.2, K = 3 -> 7 segments in training",
+                      BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], base="dropout-0.2"),
     "order": Run("dropout 0.2, order-aware consensus (a classifier per segment)",
-                 BASE + ["--epochs", "80", "--dropout", "0.2", "--consensus", "order"]),
+                 BASE + ["--epochs", "80", "--dropout", "0.2", "--consensus", "order"], base="dropout-0.2"),
     "pretrain-40": Run("segments-7 on 40 more generated people instead (seed 100; 15 epochs)",
-                       BASE + ["--epochs", "15", "--dropout", "0.2", "--segments", "7"], data="pretrain"),
+                       BASE + ["--epochs", "15", "--dropout", "0.2", "--segments", "7"], data="pretrain",
+                       base="segments-7"),
     "scale-ft": Run("segments-7, pretrained on 40 more people (pretrain-40), then fine-tuned on the protocol's 12 "
                     "(40 epochs, lr 3e-4)",
                     BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
-                            "--init", "runs/recognizer/pretrain-40"]),
+                            "--init", "runs/recognizer/pretrain-40"], base="segments-7"),
     "scale-ft-order": Run("scale-ft with the order-aware consensus (each segment's classifier starts as "
                           "pretrain-40's)",
                           BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
-                                  "--consensus", "order", "--init", "runs/recognizer/pretrain-40"]),
+                                  "--consensus", "order", "--init", "runs/recognizer/pretrain-40"],
+                          base="scale-ft"),
 }
 
 
@@ -110,6 +117,13 @@ def evaluate(run: str, threads: int) -> dict:
                 sh([".venv/bin/miburi", "gesture", "eval", "--dataset", spec, "--checkpoint", str(model_dir(run)),
                     "--flow-cache", f"{CACHES[r.flow]}{suffix}", "--json", str(out), "--quiet"], threads)
         res[name] = json.loads(out.read_text())
+    for name, (spec, cache) in CAMERA_SETS.items():
+        out = RUNS_DIR / run / "eval" / f"{name}.json"
+        if r.kind in ("tsn", "shipped") and r.flow == "dis" and not out.exists() and Path(ROOT / cache).is_dir():
+            sh([".venv/bin/miburi", "gesture", "eval", "--dataset", spec, "--checkpoint", str(model_dir(run)),
+                "--flow-cache", cache, "--json", str(out), "--quiet"], threads)
+        if out.exists():
+            res[name] = json.loads(out.read_text())
     return res
 
 
@@ -145,9 +159,12 @@ def report() -> str:
              "TSN/small over DIS-medium flow (320x240, pooled by 2), 25 snippets, 1 crop, flow read from caches. "
              "Sets: train = the 396 training clips in eval mode; rep 4 = their held-out repetition; "
              "val = 66 clips of 6 new people (generator seed 2, where settings are chosen); unseen = 132 clips of 6 "
-             "other people (seed 1, reported only). p: exact McNemar against the shipped model on the same clips.", "",
-             "| run | change | train | rep 4 | val | unseen | p (val) | p (unseen) | steps | date, machine |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "other people (seed 1, reported only); seed 3: 132 clips of 6 more people rendered at the camera's 640x480 "
+             "(resized to 320x240 as `miburi run` does) and the same clips rendered at 320x240. "
+             "p: exact McNemar against the shipped model on the same clips.", "",
+             "| run | change | train | rep 4 | val | unseen | p (val) | p (unseen) | seed 3 at 640 / 320 | steps | "
+             "date, machine |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in order:
         rec = recs[r]
         s = rec["sets"]
@@ -158,9 +175,23 @@ def report() -> str:
                 c = compare(s[k]["correct"], base["sets"][k]["correct"])
                 p[k] = f"{c.p:.3f} ({c.wins}/{c.losses})"
         lines.append(f"| {r} | {rec['change']} | {acc('train')} | {acc('rep4')} | {acc('val')} | {acc('unseen')} | "
-                     f"{p.get('val', '-')} | {p.get('unseen', '-')} | {rec.get('steps') or '-'} | "
+                     f"{p.get('val', '-')} | {p.get('unseen', '-')} | {acc('cam640')} / {acc('cam320')} | "
+                     f"{rec.get('steps') or '-'} | "
                      f"{rec['date']}, {rec['machine']} |")
     lines += ["", "(w/l): clips the run gets right and the shipped model wrong / the reverse.", ""]
+    lines += ["One lever at a time: each run against the run it changes (exact McNemar, same clips):", "",
+              "| run | against | val: acc vs base, p (w/l) | unseen: acc vs base, p (w/l) |", "|---|---|---|---|"]
+    for r in order:
+        b = RUNS[r].base if r in RUNS else None
+        if b is None or b not in recs:
+            continue
+        cells = []
+        for k in ("val", "unseen"):
+            x, y = recs[r]["sets"][k], recs[b]["sets"][k]
+            c = compare(x["correct"], y["correct"])
+            cells.append(f"{100 * x['accuracy']:.1f} vs {100 * y['accuracy']:.1f} %, p = {c.p:.3f} ({c.wins}/{c.losses})")
+        lines.append(f"| {r} | {b} | {cells[0]} | {cells[1]} |")
+    lines.append("")
     classes = list(next(iter(recs.values()))["sets"]["unseen"]["per_class"]) if recs else []
     lines += ["Per class on the unseen people (%):", "",
               "| run | " + " | ".join(classes) + " |", "|---|" + "---:|" * len(classes)]

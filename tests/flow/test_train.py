@@ -271,7 +271,8 @@ def test_two_ddp_ranks_on_the_cpu_train_the_same_weights_as_one_device(tmp_path)
         out = tmp_path / f"run{devices}"
         argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{root}:train",
                 "--steps", "4", "--batch", "4", "--crop", "64x96", "--workers", "0", "--threads", "1",
-                "--devices", str(devices), "--out", str(out), "--quiet"]
+                "--devices", str(devices), "--precision", "fp32",  # bf16 (auto on AMX CPUs) rounds
+                "--out", str(out), "--quiet"]                        # each rank's half-batch gradient
         proc = subprocess.run([sys.executable, "-m", "miburi", *argv], capture_output=True, text=True, timeout=240,
                               env={**os.environ, "OMP_NUM_THREADS": "1"})
         assert proc.returncode == 0, proc.stderr[-2000:]
