@@ -25,6 +25,8 @@ def main(argv=None) -> int:
     p.add_argument("--unseen", required=True, help="eval JSON on a set of unseen people")
     p.add_argument("--train-eval", help="eval JSON on the training clips (eval mode: does the model fit?)")
     p.add_argument("--out", default=str(REPO / "models" / "gesture"))
+    p.add_argument("--title", default="Shipped gesture model (models/gesture)", help="the card's heading")
+    p.add_argument("--note", default="", help="a paragraph under the heading")
     p.add_argument("--command", default="", help="the commands that trained and evaluated it, for the card")
     a = p.parse_args(argv)
     src, out = Path(a.model), Path(a.out)
@@ -49,12 +51,14 @@ def main(argv=None) -> int:
         fit = (f"\n- **Fit**: {100 * tr['accuracy']:.1f} % of the {tr['videos']} training videos in eval mode "
                f"(`{tr['dataset']}`, the test pipeline: 25 snippets, centre crop).")
     consensus = card.get("consensus", "avg")
-    text = f"""# Shipped gesture model (models/gesture)
-
+    shipped = out.resolve() == (REPO / "models" / "gesture").resolve()
+    default = "The default of `miburi run`, `miburi demo` and `miburi gesture eval`." if shipped else ""
+    text = f"""# {a.title}
+{(chr(10) + a.note + chr(10)) if a.note else ""}
 TSN ({card['backbone']} backbone, {card['params']['tsn']:,} parameters, K={card['segments']}, {card['input_size']} px crops,
 {card['test_snippets']} snippets at test, {consensus} consensus) over **{flow['method']}** flow computed at {flow['size'][0]}x{flow['size'][1]}
 and pooled by {flow.get('pool', 1)}; camera motion removed by a robust affine fit. Folder size {size_mb:.1f} MB.
-The default of `miburi run`, `miburi demo` and `miburi gesture eval`.
+{default}
 
 - Trained on `{card['dataset']}` for {card['steps']} steps ({card['optimizer']}, lr {card['lr']}, batch {card['batch']},
   dropout {card['dropout']}, seed {card['seed']}); train accuracy at the end {100 * (card.get('train_accuracy') or 0):.0f} %
