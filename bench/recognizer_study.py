@@ -30,7 +30,8 @@ REPORT = ROOT / "docs" / "results_recognizer.md"
 RUNS_DIR = ROOT / "runs" / "recognizer"
 BEGIN, END = "<!-- recognizer-results:begin -->", "<!-- recognizer-results:end -->"
 DATA = "data/miburi_v2_320"
-CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2"}  # + _seed1, _seed2, _s100
+CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2",  # + _seed1, _seed2, _s100
+          "dis-fast": "data/cache_v2/disf320p2"}
 SETS = {  # name -> (data set spec, cache suffix)
     "train": (f"miburi:{DATA}:train", ""),
     "rep4": (f"miburi:{DATA}:test", ""),
@@ -50,7 +51,7 @@ class Run:
     change: str  # against the shipped model
     flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
     data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only)
-    flow: str = "dis"  # dis | exact
+    flow: str = "dis"  # dis (DIS-medium) | dis-fast | exact
     kind: str = "tsn"  # tsn | shipped | oracle
     base: str | None = None  # the run this one changes one lever of (its own paired test)
 
@@ -61,6 +62,9 @@ RUNS: dict[str, Run] = {
     "oracle-52": Run("motion oracle, 40 more people (seed 100)", kind="oracle", data="both"),
     "exact": Run("segments-7 over exact flow instead of DIS-medium (the ceiling of TSN over flow)",
                  BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="exact", base="segments-7"),
+    "dis-fast-k7": Run("segments-7 over DIS-fast flow instead of DIS-medium (better flow, better gestures?)",
+                       BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="dis-fast",
+                       base="segments-7"),
     "dropout-0.2": Run("dropout 0.7 -> 0.2", BASE + ["--epochs", "80", "--dropout", "0.2"], base="shipped"),
     "segments-7": Run("dropout 0.2, K = 3 -> 7 segments in training",
                       BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], base="dropout-0.2"),
