@@ -160,7 +160,7 @@ def report() -> str:
     base = recs.get("shipped")
     lines = ["# Recognizer study (issue \"Recognition that learns\")", "",
              "Made by `.venv/bin/python bench/recognizer_study.py --report-only` from docs/records/recognizer/. "
-             "TSN/small over DIS-medium flow (320x240, pooled by 2), 25 snippets, 1 crop, flow read from caches. "
+             "TSN/small over DIS-medium flow (320x240, pooled by 2) unless the row names another flow, 25 snippets, 1 crop, flow read from caches. "
              "Sets: train = the 396 training clips in eval mode; rep 4 = their held-out repetition; "
              "val = 66 clips of 6 new people (generator seed 2, where settings are chosen); unseen = 132 clips of 6 "
              "other people (seed 1, reported only); seed 3: 132 clips of 6 more people rendered at the camera's 640x480 "
