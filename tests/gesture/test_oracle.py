@@ -52,9 +52,8 @@ def test_tracks_tell_the_gestures_apart_by_what_they_are():
         grip = trajectories(perf, SIZE)[:, TRACKS.index(f"grip_{side}")]
         mid = np.searchsorted(perf.times, (perf.act.start + perf.act.end) / 2)
         assert sign * (grip[mid, 0] - grip[0, 0]) > 0.05, gesture
-    still, perf = _track(ClipSpec("none", 1, 1, size=SIZE), "hand_r")
-    if perf.negative == "still":
-        assert np.ptp(still, axis=0).max() < 0.02
+    still, perf = _track(ClipSpec("none", 1, 1, size=SIZE, negative="still"), "hand_r")
+    assert perf.negative == "still" and np.ptp(still, axis=0).max() < 0.02
 
 
 @pytest.fixture(scope="module")

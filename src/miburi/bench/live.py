@@ -2,7 +2,8 @@
 gesture's end to its command, and how much of the CPU that takes.
 
 A rendered scripted scene is streamed in real time (as a camera would deliver it) through
-`miburi.cli.run.cmd_run`, so what is measured is the shipped command path, sinks included. The
+`miburi.robot.app.run_live` (what `miburi run` runs), so what is measured is the shipped command
+path, sinks included. The
 clock starts at the first frame: model loading and opening the source are reported apart.
 """
 
@@ -65,11 +66,9 @@ def _model_dir(tmp: Path) -> tuple[Path, str]:
 
 
 def run(ctx: Context) -> dict:
-    from miburi.cli.demo import SPOTTING  # the same spotting settings as `miburi demo`
-    from miburi.cli.main import build_parser
-    from miburi.cli.run import cmd_run
     from miburi.gesture.synth.sequence import parse_script, render_sequence
     from miburi.live.score import score
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig, run_live  # `miburi demo`'s spotting
     from miburi.robot.dispatcher import Dispatcher
     from miburi.robot.sinks import DispatcherSink
 
@@ -82,12 +81,11 @@ def run(ctx: Context) -> dict:
         ctx.log(f"  rendered {script} at {SIZE[0]}x{SIZE[1]} in {time.perf_counter() - t0:.1f} s")
         model, kind = _model_dir(tmp)
         threads = torch.get_num_threads()
-        args = build_parser().parse_args(["run", "--source", str(scene), "--realtime", "--model", str(model),
-                                          "--threads", str(threads), *SPOTTING])
+        args = LiveConfig(source=str(scene), realtime=True, model=str(model), threads=threads, **DEMO_SPOTTING)
         sink = DispatcherSink(Dispatcher())
         stats = _Clocked(on_event=lambda m: ctx.log(f"  live: {m}"))
         start = time.perf_counter()
-        cmd_run(args, extra_sinks=[sink], stats=stats)
+        run_live(args, extra_sinks=[sink], stats=stats)
         total = time.perf_counter() - start
     snap = stats.snapshot()
     frames = int(snap["counts"].get("frames", 0))

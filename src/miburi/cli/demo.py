@@ -16,9 +16,17 @@ from pathlib import Path
 from miburi.errors import MiburiError
 
 SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"
-# Classifier spotting: the generated rooms have passers-by and moving objects behind the person
-# in a quarter of the clips, which a motion gate cannot tell from a gesture (docs/results.md).
-SPOTTING = ["--no-gate", "--window", "3", "--threshold", "0.25", "--release", "0.18", "--snippets", "10"]
+
+
+def _spotting() -> list[str]:
+    """`miburi.robot.app.DEMO_SPOTTING` as `miburi run` flags."""
+    from miburi.robot.app import DEMO_SPOTTING
+
+    out = []
+    for name, value in DEMO_SPOTTING.items():
+        flag = "--" + name.replace("_", "-")
+        out += [flag] if value is True else [flag, str(value)]
+    return out
 
 
 def register(sub) -> None:
@@ -66,7 +74,7 @@ def cmd_demo(args) -> int:
     timeline = render_sequence(script, scene, seed=args.seed, user=args.user, size=size)
     print(f"  {scene} ({timeline[-1].end:.1f} s of action) in {time.perf_counter() - t0:.1f} s", flush=True)
 
-    run_argv = ["run", "--source", str(scene), "--sink", f"jsonl:{out / 'commands.jsonl'}", *SPOTTING]
+    run_argv = ["run", "--source", str(scene), "--sink", f"jsonl:{out / 'commands.jsonl'}", *_spotting()]
     run_argv += [] if args.fast else ["--realtime"]
     run_argv += [] if args.no_save else ["--save", str(out / "annotated.mp4")]
     run_argv += ["--model", args.model] if args.model else []

@@ -165,6 +165,12 @@ def read_flow_stack(path: str | os.PathLike, start: int, *, length: int = 5, cli
 
 def read_flow_stacks(path: str | os.PathLike, starts: Sequence[int], *, length: int = 5,
                      clip_id: str | None = None) -> np.ndarray:
-    """Several snippets (one per TSN segment) as float32 (K, 2*length, H, W)."""
-    d, _ = _resolve(path, clip_id)
-    return np.stack([read_flow_stack(d, s, length=length) for s in starts])
+    """Several snippets (one per TSN segment) as float32 (K, 2*length, H, W); the clip's marker
+    and array are opened once for all of them."""
+    d, marker = _resolve(path, clip_id)
+    n = int(marker["pairs"])
+    if n == 0:
+        raise DataError(f"{d}: clip has no flow fields")
+    idx = np.clip(np.asarray(starts, np.int64)[:, None] + np.arange(length)[None, :], 0, n - 1)
+    flows = _pairs(d, marker, idx.ravel())  # (K*L, 2, H, W)
+    return flows.reshape(len(idx), -1, *flows.shape[2:])

@@ -10,7 +10,6 @@ logistic regression; C is chosen on a validation set when one is given.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,15 +24,12 @@ DEFAULT_C = 10.0
 
 
 def _settings(root: Path) -> dict:
-    from miburi.gesture.synth.dataset import SETTINGS
+    from miburi.gesture.synth.dataset import SETTINGS, read_settings
 
-    path = root / SETTINGS
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: missing; the motion oracle needs a generated set (`miburi data gestures`)") from None
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: unreadable generator settings ({exc})") from None
+    settings = read_settings(root)
+    if settings is None:
+        raise DataError(f"{root / SETTINGS}: missing; the motion oracle needs a generated set (`miburi data gestures`)")
+    return settings
 
 
 def clip_specs(dataset: GestureDataset) -> list:

@@ -102,14 +102,22 @@ def _init_worker() -> None:
     cv2.setNumThreads(1)
 
 
+def read_settings(root: str | os.PathLike) -> dict | None:
+    """ROOT/generator.json (what fixes the set's content), or None where there is none."""
+    path = Path(root) / SETTINGS
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        raise MiburiError(f"{path}: unreadable generator settings; delete it or use a new --out") from None
+
+
 def _check_settings(root: Path, opts: GenOptions) -> None:
     path = root / SETTINGS
     want = opts.fingerprint()
-    if path.is_file():
-        try:
-            have = json.loads(path.read_text())
-        except ValueError:
-            raise MiburiError(f"{path}: unreadable generator settings; delete it or use a new --out") from None
+    have = read_settings(root)
+    if have is not None:
         diff = [k for k in want if have.get(k) != want[k]]
         if diff:
             raise MiburiError(f"{root} was generated with other settings ({', '.join(f'{k}={have.get(k)}' for k in diff)}); "

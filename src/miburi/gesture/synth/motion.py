@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from miburi.gesture.synth.body import PERSON_PARTS, SIDES, BodyDims, Rig, forward
+from miburi.gesture.synth.body import SIDES, BodyDims, Rig, forward
 from miburi.gesture.synth.figure import bag_track, person_tracks
 from miburi.gesture.synth.gestures import NEGATIVE_KINDS, Act, choreograph
 from miburi.gesture.synth.people import Person, clip_streams, person_for_user
@@ -78,5 +78,3 @@ def trajectories(perf: Performance, frame: tuple[int, int]) -> np.ndarray:
     pos.append(rig.frames["face"][:, :, 2])
     return (np.stack(pos, 1) - pelvis0[None, None]) / perf.dims.H
 
-
-assert set(TRACK_PARTS) <= set(PERSON_PARTS)

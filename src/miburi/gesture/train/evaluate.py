@@ -50,8 +50,9 @@ def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "m
     resumed = len(dataset.items) - len(todo)
     for it in tqdm(todo, unit="video", desc="eval", disable=not progress, dynamic_ncols=True,
                    initial=resumed, total=len(dataset.items)):
-        rec = _one_cached(recognizer, it, cache) if cache is not None else _one_video(recognizer, it, warn)
-        by_id[it.clip_id] = rec = {**rec, "label": to_model[it.label]} if "label" in rec else rec
+        label = to_model[it.label]
+        rec = _one_cached(recognizer, it, cache, label) if cache is not None else _one_video(recognizer, it, label, warn)
+        by_id[it.clip_id] = rec
         if journal is not None:
             journal.add(rec)
     result = _metrics(recognizer, dataset, [by_id[it.clip_id] for it in dataset.items])
@@ -86,7 +87,7 @@ def check_cache(recognizer: Recognizer, dataset: GestureDataset, cache) -> None:
             raise MiburiError(f"{clip_dir(cache, it.clip_id)}: cache holds {have}, the model reads {want}")
 
 
-def _one_cached(recognizer: Recognizer, it, cache) -> dict:
+def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
     """One video from the cache: the snippets `predict` would take, their flow read, not computed."""
     from miburi.gesture.flowcache import flow_length, read_flow_stacks
     from miburi.gesture.tsn.sampling import eval_offsets
@@ -96,12 +97,13 @@ def _one_cached(recognizer: Recognizer, it, cache) -> dict:
                               length=recognizer.length, clip_id=it.clip_id)
     probs, sec = recognizer.predict_stacks(stacks)
     pred = int(np.argmax(probs))
-    return {"clip_id": it.clip_id, "label": int(it.label), "pred": pred, "confidence": float(probs[pred]),
+    return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
             "seconds": sec, "decode": 0.0, "parts": dict(recognizer.last_timing)}
 
 
-def _one_video(recognizer: Recognizer, it, warn) -> dict:
-    """One video from its file to its class: a JSON-able record (a journal line)."""
+def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
+    """One video from its file to its class: a JSON-able record (a journal line); `label`
+    indexes the model's classes."""
     t0 = time.perf_counter()
     try:
         frames = read_video(it.path)
@@ -116,7 +118,7 @@ def _one_video(recognizer: Recognizer, it, warn) -> dict:
     decode = time.perf_counter() - t0
     probs, sec = recognizer.predict(frames)
     pred = int(np.argmax(probs))
-    return {"clip_id": it.clip_id, "label": int(it.label), "pred": pred, "confidence": float(probs[pred]),
+    return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
             "seconds": sec, "decode": decode, "parts": dict(recognizer.last_timing)}
 
 
