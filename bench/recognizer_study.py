@@ -31,7 +31,7 @@ RUNS_DIR = ROOT / "runs" / "recognizer"
 BEGIN, END = "<!-- recognizer-results:begin -->", "<!-- recognizer-results:end -->"
 DATA = "data/miburi_v2_320"
 CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2",  # + _seed1, _seed2, _s100
-          "dis-fast": "data/cache_v2/disf320p2"}
+          "dis-fast": "data/cache_v2/disf320p2", "dis-stab": "data/cache_v2/dism320p2st"}
 SETS = {  # name -> (data set spec, cache suffix)
     "train": (f"miburi:{DATA}:train", ""),
     "rep4": (f"miburi:{DATA}:test", ""),
@@ -82,6 +82,23 @@ RUNS: dict[str, Run] = {
                           BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--lr", "3e-4",
                                   "--consensus", "order", "--init", "runs/recognizer/pretrain-40"],
                           base="scale-ft"),
+    "length-10": Run("segments-7 with 10 flow fields per snippet instead of TSN's 5",
+                     BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
+                     base="segments-7"),
+    "segments-11": Run("segments-7 with K = 11 segments in training",
+                       BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "11"], base="segments-7"),
+    "segments-7-seed1": Run("segments-7 again with another seed (weights, data order, augmentation): the noise "
+                            "of one training run",
+                            BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--seed", "1"],
+                            base="segments-7"),
+    "partial-none": Run("segments-7 with 30 % of gesture samples cut to part of the gesture and labelled none "
+                        "(for live spotting: no command before the gesture is whole)",
+                        BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--partial-none", "0.3"],
+                        base="segments-7"),
+    "stabilized": Run("segments-7 over DIS-medium with the camera's motion taken out (a robust affine fit per "
+                      "field: TSN's warped flow)",
+                      BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="dis-stab",
+                      base="segments-7"),
 }
 
 

@@ -38,12 +38,17 @@ _TRAIN_FLAGS = [
                                                                              "(a cache records its own; default 1)")),
     ("--backbone", "backbone", dict(choices=["bninception", "small"], help="TSN backbone (default small)")),
     ("--segments", "segments", dict(type=_positive_int, help="K segments per video in training (default 3)")),
+    ("--length", "length", dict(type=_positive_int, help="flow fields per snippet (default 5, TSN's): longer "
+                                                          "snippets see more of a gesture per score")),
     ("--input-size", "input_size", dict(type=_positive_int, help="crop side (default 224 bninception, 112 small)")),
     ("--end-to-end", "end_to_end", dict(action="store_const", const=True,
                                         help="train the flow network with TSN (gradients flow into it)")),
     ("--consensus", "consensus", dict(choices=["avg", "order"],
                                       help="avg: TSN's average of the snippet scores (default); order: a classifier "
                                            "per segment, so the order of motions counts (pick vs drop)")),
+    ("--partial-none", "partial_none", dict(type=float, metavar="P",
+                                            help="share of gesture samples cut to part of the gesture and labelled "
+                                                 "none, so live spotting waits for the whole gesture (default 0)")),
     ("--dropout", "dropout", dict(type=float, help="dropout before the classifier (default 0.7, TSN's)")),
     ("--steps", "steps", dict(type=_positive_int, help="optimizer steps")),
     ("--epochs", "epochs", dict(type=positive_float, help="passes over the training videos (default 80)")),

@@ -19,7 +19,7 @@ CLIP_GRAD = 20.0  # TSN's gradient-norm clip for the flow branch
 # settings that decide the model, the data order or the optimisation: fixed once a run started
 FIXED_ON_RESUME = ("dataset", "flow", "flow_weights", "flow_size", "flow_pool", "backbone", "segments", "length", "input_size", "dropout",
                    "end_to_end", "batch", "lr", "flow_lr", "optimizer", "weight_decay", "seed", "partial_bn",
-                   "rgb_weights", "flow_loss", "init", "consensus")
+                   "rgb_weights", "flow_loss", "init", "consensus", "partial_none")
 DEFAULT_FLOW_SIZE = {"bninception": (340, 256), "small": (170, 128)}  # (W, H), TSN's 340x256 or half
 
 
@@ -38,6 +38,7 @@ class TSNTrainConfig:
     end_to_end: bool = False
     dropout: float = 0.7  # TSN's, before the classifier
     consensus: str = "avg"  # TSN's average, or "order": a classifier per segment (gesture.tsn.model)
+    partial_none: float = 0.0  # share of gesture samples cut to a part of the gesture and labelled none
     steps: int | None = None
     epochs: float | None = None
     batch: int = 8
@@ -79,6 +80,8 @@ class TSNTrainConfig:
             raise MiburiError("--end-to-end trains the flow network, so it needs --flow METHOD, not a cache")
         if not 0.0 <= float(self.dropout) < 1.0:
             raise MiburiError(f"--dropout must be in [0, 1), got {self.dropout}")
+        if not 0.0 <= float(self.partial_none) < 1.0:
+            raise MiburiError(f"--partial-none must be in [0, 1), got {self.partial_none}")
         if self.input_size < 16:
             raise MiburiError(f"--input-size must be >= 16, got {self.input_size}")
         if self.steps is not None and self.epochs is not None:

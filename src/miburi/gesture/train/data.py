@@ -67,14 +67,56 @@ def scan_cache(dataset: GestureDataset, cache, *, warn=None) -> tuple[list[Video
     return items, lengths, first
 
 
-class CachedClips(Dataset):
-    """(step, i) -> dict(x=(K, 2L, S, S) network input, label) from cached flow."""
+def gesture_spans(dataset: GestureDataset, items, *, none: str = "none") -> list[tuple[int, int] | None]:
+    """Each clip's gesture as a field range [first, last] (annotated start/end frames), or None
+    for a clip without one (no annotation, or a `none` clip)."""
+    none_label = dataset.classes.index(none) if none in dataset.classes else -1
+    out = []
+    for it in items:
+        m = dataset.meta.get(it.clip_id) or {}
+        a, b = m.get("start_frame"), m.get("end_frame")
+        ok = it.label != none_label and a is not None and b is not None and int(b) - int(a) >= 4
+        out.append((int(a) - 1, int(b) - 2) if ok else None)  # 1-based inclusive frames -> fields
+    return out
 
-    def __init__(self, items, lengths, cache, *, classes, segments: int, length: int, input_size: int, seed: int):
+
+def partial_window(span: tuple[int, int], num_fields: int, rng: np.random.Generator) -> tuple[int, int]:
+    """A [start, stop) field window holding only part of the gesture in `span`: the rest before
+    it and the gesture's first 10-60 % (a live window before the gesture ends), or its last
+    10-50 % and the rest after (a window after the command). 1-3 s long at 30 fps."""
+    first, last = span
+    g = last - first + 1
+    width = int(rng.integers(30, 91))
+    if rng.random() < 0.5:
+        stop = first + max(1, int(round(rng.uniform(0.1, 0.6) * g)))
+        return max(0, stop - width), min(stop, num_fields)
+    start = last + 1 - max(1, int(round(rng.uniform(0.1, 0.5) * g)))
+    return max(0, start), min(num_fields, start + width)
+
+
+class CachedClips(Dataset):
+    """(step, i) -> dict(x=(K, 2L, S, S) network input, label) from cached flow.
+
+    With `partial_none` > 0 that share of the gesture clips (those with a span) is cut to a
+    window that holds only part of the gesture and labelled `none`: a live classifier sliding
+    over the stream must not name a gesture it has seen half of (the spotter would command it
+    early, then again), and whole clips never teach that."""
+
+    def __init__(self, items, lengths, cache, *, classes, segments: int, length: int, input_size: int, seed: int,
+                 spans: list | None = None, partial_none: float = 0.0):
         self.items, self.lengths, self.cache = items, lengths, cache
         self.mirror = mirror_labels(classes)
         self.segments, self.length, self.size, self.seed = segments, length, input_size, seed
         self.names = [it.clip_id for it in items]
+        self.partial_none, self.spans = float(partial_none), spans or [None] * len(items)
+        if self.partial_none > 0:
+            if "none" not in classes:
+                raise MiburiError(f"--partial-none labels part-gestures `none`, but the classes {list(classes)} "
+                                  "have no `none`")
+            if not any(self.spans):
+                raise MiburiError("--partial-none needs gesture start/end frames (annotations.csv of a miburi "
+                                  "set); no training clip has them")
+            self.none_label = list(classes).index("none")
 
     def __len__(self) -> int:
         return len(self.items)
@@ -83,10 +125,16 @@ class CachedClips(Dataset):
         step, i = key
         it = self.items[i]
         rng = sample_rng(self.seed, step, i, 1)
-        offsets = train_offsets(self.lengths[i], self.segments, length=self.length, rng=rng)
+        n, label, start = self.lengths[i], it.label, 0
+        if self.partial_none > 0 and self.spans[i] is not None:
+            cut = sample_rng(self.seed, step, i, 2)  # its own stream: clips not cut sample as without
+            if cut.random() < self.partial_none:
+                start, stop = partial_window(self.spans[i], n, cut)
+                n, label = max(stop - start, 1), self.none_label
+        offsets = start + train_offsets(n, self.segments, length=self.length, rng=rng)
         stacks = torch.from_numpy(read_flow_stacks(self.cache, offsets, length=self.length, clip_id=it.clip_id))
         x, flipped = train_transform(stacks, self.size, rng)
-        return {"x": x, "label": self.mirror[it.label] if flipped else it.label}
+        return {"x": x, "label": self.mirror[label] if flipped else label}
 
 
 def _gt_source(item: VideoItem):

@@ -39,7 +39,7 @@ def export_model(out: str | Path, *, cfg: TSNTrainConfig, ckpt: dict, classes: l
                   "values": "clip(f, +-20 px) * 255/40, px of the flow size"},
         "dataset": cfg.dataset, "steps": int(ckpt["step"]), "train_accuracy": ckpt.get("train_accuracy"),
         "params": {"tsn": count_params(tsn), "flow": count_params(flow_net) if flow_net is not None else 0},
-        "dropout": cfg.dropout, "optimizer": cfg.optimizer, "lr": cfg.lr, "batch": cfg.batch, "seed": cfg.seed,
+        "dropout": cfg.dropout, "partial_none": cfg.partial_none, "optimizer": cfg.optimizer, "lr": cfg.lr, "batch": cfg.batch, "seed": cfg.seed,
         "partial_bn": cfg.use_partial_bn(), "rgb_weights": cfg.rgb_weights, "init": cfg.init,
         "precision": cfg.extra.get("precision", cfg.precision),
         "train_seconds": round(float(ckpt.get("train_seconds", 0.0)), 1),

@@ -18,7 +18,7 @@ from miburi.flow.train.run import _quiet_lightning
 from miburi.gesture.tsn.model import TSN
 
 from .config import FIXED_ON_RESUME, TSNTrainConfig
-from .data import CachedClips, ClipDataModule, FrameClips, check_labels, scan_cache
+from .data import CachedClips, ClipDataModule, FrameClips, check_labels, gesture_spans, scan_cache
 from .export import export_model, flow_record
 from .module import NonFiniteLoss, TSNTrainModule
 from .monitor import LAST, TSNMonitor, load_checkpoint
@@ -57,7 +57,8 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
             print(f"miburi: warning: {cfg.cache_dir} holds {method} flow; without --flow-weights the exported "
                   "model cannot compute that flow itself (not deployable)", file=sys.stderr)
         clips = CachedClips(items, lengths, cfg.cache_dir, classes=dataset.classes, segments=cfg.segments, length=cfg.length,
-                            input_size=cfg.input_size, seed=cfg.seed)
+                            input_size=cfg.input_size, seed=cfg.seed, partial_none=cfg.partial_none,
+                            spans=gesture_spans(dataset, items) if cfg.partial_none > 0 else None)
         size = (int(marker["width"]), int(marker["height"]))
         record = flow_record(cfg, method=method, width=flow_card.get("width"), size=size, pool=int(marker.get("pool") or 1))
         return clips, None, record, flow_card
@@ -70,6 +71,8 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
         raise MiburiError(f"--end-to-end needs a flow network; {cfg.flow!r} has no weights to train")
     if trainable and not cfg.flow_weights:
         print(f"miburi: warning: {method} starts from random weights (no --flow-weights)", file=sys.stderr)
+    if cfg.partial_none > 0:
+        raise MiburiError("--partial-none reads flow from a cache (--flow cache:DIR)")
     check_labels(dataset)
     clips = FrameClips(dataset.items, size=cfg.frames_size, segments=cfg.segments, length=cfg.length,
                        seed=cfg.seed, with_gt=cfg.end_to_end and cfg.flow_loss > 0)
