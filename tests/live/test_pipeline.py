@@ -1,5 +1,7 @@
 """The live pipeline end to end: real video, real DIS flow, a real (hand-weighted) classifier."""
 
+import time
+
 import numpy as np
 import pytest
 from live_clips import CLASSES, DOWN, FLOW_SIZE, RIGHT, STILL, HorizontalMotion, render, write_video
@@ -61,6 +63,23 @@ def test_realtime_is_camera_like_and_stale_commands_are_dropped(clips, recognize
     assert [(d.kind, d.gesture) for d in ds] == [("stale", "on-the-right")]
     assert ds[0].latency >= 0.4  # at least the stillness that ends a gesture
     assert not pipe.sync and "dropped_capture" in pipe.stats.counts
+
+
+class _Slow(SnippetRecognizer):
+    """The same classifier on a machine 0.2 s slower per window (a loaded robot CPU)."""
+
+    def predict(self, flows):
+        time.sleep(0.2)
+        return super().predict(flows)
+
+
+def test_a_file_gives_the_same_commands_however_slow_the_machine(clips, recognizer):
+    slow = _Slow(HorizontalMotion(), CLASSES, flow_size=FLOW_SIZE, snippets=5)
+    fast_ds, _ = run(clips["both"], recognizer, max_latency=0.7)
+    slow_ds, _ = run(clips["both"], slow, max_latency=0.7)  # minutes late in wall time, on time in the video's
+    key = [(d.kind, d.gesture, round(d.start, 3), round(d.end, 3), round(d.latency, 3)) for d in fast_ds]
+    assert key == [(d.kind, d.gesture, round(d.start, 3), round(d.end, 3), round(d.latency, 3)) for d in slow_ds]
+    assert [d.kind for d in slow_ds] == ["command", "command"]
 
 
 def test_exported_window_model_round_trip(tmp_path, recognizer):

@@ -126,9 +126,10 @@ class Pipeline:
         if self.ring is None:
             fps = max(self.stream.fps or 30.0, 30.0)
             self.ring = FlowRing(int(fps * 2 * self.cfg.window) + 8, flow.shape[1], flow.shape[2])
-        self.ring.push(frame.t, frame.wall, flow, motion_energy(flow, dt))
+        wall = frame.t if self.sync else frame.wall  # a file read at its own pace: its clock is media time
+        self.ring.push(frame.t, wall, flow, motion_energy(flow, dt))
         with self._new:
-            self._last = (frame.t, frame.wall)
+            self._last = (frame.t, wall)
             self._new.notify_all()
 
     # -- recognition -----------------------------------------------------------------------
@@ -169,7 +170,9 @@ class Pipeline:
                 if self.on_probs is not None:
                     self.on_probs(t, probs)
         with self.stats.time("decision"):
-            now = time.monotonic()
+            # a file read as fast as it goes has no "late": its decisions are judged in media time,
+            # so its commands are the same on any machine and under any load
+            now = t if self.sync else time.monotonic()
             if final:
                 decisions = self.spotter.finish(t, self._last[1], probs, now)
             else:

@@ -98,7 +98,7 @@ def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
     probs, sec = recognizer.predict_stacks(stacks)
     pred = int(np.argmax(probs))
     return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
-            "seconds": sec, "decode": 0.0, "parts": dict(recognizer.last_timing)}
+            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": 0.0, "parts": dict(recognizer.last_timing)}
 
 
 def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
@@ -119,7 +119,7 @@ def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
     probs, sec = recognizer.predict(frames)
     pred = int(np.argmax(probs))
     return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
-            "seconds": sec, "decode": decode, "parts": dict(recognizer.last_timing)}
+            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": decode, "parts": dict(recognizer.last_timing)}
 
 
 def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict]) -> dict:
@@ -132,7 +132,7 @@ def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict
         confusion[r["label"], r["pred"]] += 1
     seconds, parts, decode = [r["seconds"] for r in ok], [r["parts"] for r in ok], [r["decode"] for r in ok]
     videos = [{"clip_id": r["clip_id"], "label": classes[r["label"]], "predicted": classes[r["pred"]],
-               "confidence": r["confidence"], "seconds": r["seconds"]} for r in ok]
+               "confidence": r["confidence"], "probs": r.get("probs"), "seconds": r["seconds"]} for r in ok]
     done = int(confusion.sum())
     if not done:
         raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
