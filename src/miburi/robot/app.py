@@ -79,9 +79,12 @@ def _flow(args, recognizer):
     from miburi.flow.methods import load_method
 
     if args.flow or args.flow_weights:
-        if recognizer.flow is not None:
-            _log("note: --flow replaces the flow method the model was trained with")
-        return load_method(args.flow, weights=args.flow_weights)
+        from miburi.flow.methods import post_steps
+
+        if recognizer.flow is None:
+            return load_method(args.flow, weights=args.flow_weights)
+        _log("note: --flow replaces the flow method the model was trained with")
+        return load_method(args.flow, weights=args.flow_weights, **post_steps(recognizer.flow))  # its pooling too
     return recognizer.flow if recognizer.flow is not None else load_method("dis-fast")
 
 
