@@ -99,6 +99,10 @@ RUNS: dict[str, Run] = {
                       "field: TSN's warped flow)",
                       BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="dis-stab",
                       base="segments-7"),
+    "partial-none-order": Run("partial-none (25 %) with the order-aware consensus: averaged snippet scores cannot tell "
+                              "a whole gesture from part of one, a classifier per segment can",
+                              BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--partial-none", "0.25",
+                                      "--consensus", "order"], base="segments-7"),
 }
 
 

@@ -46,19 +46,64 @@ def scene(seed: int, user: int) -> tuple[Path, list]:
     return video, [Scripted(**s) for s in json.loads(meta.read_text())]
 
 
-def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
+def _scored(scene: str, timeline: list, messages: list[dict], window: float) -> dict:
     from miburi.live.score import score
-    from miburi.robot.app import DEMO_SPOTTING, LiveConfig, run_live
 
-    log = SCENES_DIR / "commands" / f"{Path(model).name}_{video.stem}.jsonl"
+    outcomes, stray = score(timeline, messages, lookback=window)
+    return {"scene": scene, "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes],
+            "correct": sum(o.correct for o in outcomes), "scripted": len(outcomes), "stray": len(stray)}
+
+
+def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
+    """The scene through `run_live`; every window's probabilities are kept beside its commands
+    (runs/spotting/probs/), so other spotting settings can be replayed without the network."""
+    import numpy as np
+
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig, run_live
+    from miburi.utils.atomic import atomic_path
+
+    name = f"{Path(model).name}_{video.stem}"
+    log = SCENES_DIR / "commands" / f"{name}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
     log.unlink(missing_ok=True)
     cfg = LiveConfig(source=str(video), sinks=[f"jsonl:{log}"], model=model, threads=threads, **DEMO_SPOTTING)
-    run_live(cfg)
+    trace: list[tuple[float, np.ndarray]] = []
+    run_live(cfg, on_probs=lambda t, p: trace.append((float(t), np.asarray(p, np.float32))))
+    probs = SCENES_DIR / "probs" / f"{name}.npz"
+    probs.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(probs) as tmp, open(tmp, "wb") as f:
+        np.savez(f, t=np.array([t for t, _ in trace]), probs=np.stack([p for _, p in trace]))
     messages = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-    outcomes, stray = score(timeline, messages, lookback=cfg.window)
-    return {"scene": video.stem, "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes],
-            "correct": sum(o.correct for o in outcomes), "scripted": len(outcomes), "stray": len(stray)}
+    return _scored(video.stem, timeline, messages, cfg.window)
+
+
+def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
+    """Classifier spotting (no motion gate) over the recorded window probabilities: exactly what
+    `run_live` decides with `settings`, as its windows do not depend on the spotter."""
+    import numpy as np
+
+    from miburi.live.decisions import DecisionConfig, Spotter
+    from miburi.live.recognizer import load_recognizer
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig
+
+    min_windows = settings.pop("min_windows", 2)
+    cfg = LiveConfig(source=str(video), model=model, **{**DEMO_SPOTTING, **settings})
+    if not cfg.no_gate or cfg.window != DEMO_SPOTTING["window"] or cfg.snippets != DEMO_SPOTTING["snippets"]:
+        raise SystemExit("replay: only the spotter's settings can change (windows were recorded as computed)")
+    classes = load_recognizer(model).classes
+    if cfg.threshold is None or cfg.release is None:
+        raise SystemExit("replay: give threshold and release")
+    spotter = Spotter(classes, DecisionConfig(threshold=cfg.threshold, release=cfg.release, gate=False,
+                                              min_windows=min_windows,
+                                              cooldown=max(cfg.cooldown, cfg.window), max_latency=cfg.max_latency))
+    data = np.load(SCENES_DIR / "probs" / f"{Path(model).name}_{video.stem}.npz")
+    decisions = []
+    for t, p in zip(data["t"], data["probs"]):
+        spotter.motion(float(t), float(t), 0.0)  # without a gate only its clock (media time) counts
+        decisions += spotter.step(float(t), p, float(t))
+    decisions += spotter.finish(float(data["t"][-1]), float(data["t"][-1]), None, float(data["t"][-1]))
+    messages = [{"t": d.t, "gesture": d.gesture, "window": [d.start, d.end]} for d in decisions if d.kind == "command"]
+    return _scored(video.stem, timeline, messages, cfg.window)
 
 
 def measure(model: str, threads: int) -> dict:
@@ -73,6 +118,46 @@ def measure(model: str, threads: int) -> dict:
     RECORDS.mkdir(parents=True, exist_ok=True)
     atomic_write_text(RECORDS / f"{Path(model).name}.json", json.dumps(rec, indent=1) + "\n")
     return rec
+
+
+GRID = [{"threshold": th, "release": round(th * r, 3), "min_windows": mw}
+        for th in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85) for r in (0.5, 0.7, 0.9) for mw in (1, 2, 3, 4)]
+
+
+def tune(model: str) -> dict:
+    """The spotting settings that do best on the validation people (most ok, then fewest stray),
+    replayed over the recorded windows; the unseen people's result with them is reported only."""
+    from miburi.robot.app import DEMO_SPOTTING
+
+    def total(name: str, settings: dict) -> tuple[int, int, list]:
+        seed, users = SCENES[name]
+        runs = [replay(model, *scene(seed, u), dict(settings)) for u in users]
+        return sum(r["correct"] for r in runs), sum(r["stray"] for r in runs), runs
+
+    rows = []
+    for settings in GRID:
+        ok, stray, _ = total("val", settings)
+        rows.append((ok, -stray, settings))
+    ok, neg_stray, best = max(rows, key=lambda r: r[:2])
+    unseen_ok, unseen_stray, runs = total("unseen", best)
+    return {"model": model, "best": best, "val_ok": ok, "val_stray": -neg_stray, "unseen_ok": unseen_ok,
+            "unseen_stray": unseen_stray, "scripted": sum(r["scripted"] for r in runs),
+            "grid": [{"settings": s, "val_ok": o, "val_stray": -n} for o, n, s in rows], "unseen": runs,
+            "mode": dict(DEMO_SPOTTING)}
+
+
+def write_card(model: str, res: dict) -> None:
+    """The chosen operating point into MODEL/card.json ("spotting"), which `miburi run` reads."""
+    from miburi.utils.atomic import atomic_write_text
+
+    path = Path(model) / "card.json"
+    card = json.loads(path.read_text())
+    card["spotting"] = {**res["mode"], **res["best"],
+                        "chosen_on": f"bench/spotting_study.py --tune, validation scenes (generator seed "
+                                     f"{SCENES['val'][0]}, users {', '.join(map(str, SCENES['val'][1]))}), "
+                                     f"{dt.date.today().isoformat()}",
+                        "val_ok": f"{res['val_ok']}/{res['scripted']}", "val_stray": res["val_stray"]}
+    atomic_write_text(path, json.dumps(card, indent=2) + "\n")
 
 
 def report() -> str:
@@ -107,7 +192,16 @@ def main(argv=None) -> int:
     p.add_argument("--model", action="append", default=[], help="model folder (repeatable)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--tune", metavar="MODEL", help="replay the recorded windows of MODEL over a grid of spotting "
+                                                   "settings; choose on the validation people")
+    p.add_argument("--write", action="store_true", help="with --tune: write the chosen settings into MODEL/card.json")
     a = p.parse_args(argv)
+    if a.tune:
+        res = tune(a.tune)
+        print(json.dumps({k: v for k, v in res.items() if k not in ("grid", "unseen")}, indent=1))
+        if a.write:
+            write_card(a.tune, res)
+        return 0
     for model in [] if a.report_only else a.model:
         measure(model, a.threads)
     print(report())

@@ -32,8 +32,10 @@ def register(sub) -> None:
     g.add_argument("--hop", type=float, default=0.25, metavar="S", help="seconds between recognitions (0.25)")
     g.add_argument("--snippets", type=int, metavar="N",
                    help="snippets per window (default: the model's, 25 for a TSN; fewer is faster)")
-    g.add_argument("--threshold", type=float, default=0.5, help="probability that starts a class (0.5)")
-    g.add_argument("--release", type=float, default=0.35, help="probability below which it stops (0.35)")
+    g.add_argument("--threshold", type=float,
+                   help="probability that starts a class (default: the model card's for this mode, else 0.5)")
+    g.add_argument("--release", type=float,
+                   help="probability below which it stops (default: the card's, else 0.35 or 0.7 x --threshold)")
     g.add_argument("--cooldown", type=float, default=1.0, metavar="S",
                    help="ignore a gesture starting < S s after the last commanded one ended (1.0)")
     g.add_argument("--energy-on", type=float, default=6.0,

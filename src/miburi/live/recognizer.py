@@ -46,11 +46,12 @@ class SnippetRecognizer:
 
     def __init__(self, score: Callable[[torch.Tensor], torch.Tensor], classes: Sequence[str], *,
                  flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
-                 flow: torch.nn.Module | None = None) -> None:
+                 flow: torch.nn.Module | None = None, spotting: dict | None = None) -> None:
         if length < 1 or snippets < 1:
             raise MiburiError(f"length and snippets must be >= 1, got {length} and {snippets}")
         self.score, self.classes = score, tuple(classes)
         self.flow_size, self.length, self.snippets, self.flow = tuple(flow_size), length, snippets, flow
+        self.spotting = dict(spotting or {})  # the model's operating point for live spotting (robot.app)
 
     def predict(self, flows: np.ndarray) -> np.ndarray:
         if flows.ndim != 4 or flows.shape[1] != 2 or flows.shape[0] < 1:
@@ -79,7 +80,7 @@ class SnippetRecognizer:
                 return rec.tsn.snippet_scores(crops).mean(dim=0)  # (N, C): each crop's snippets in order
 
         return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length,
-                   snippets=rec.snippets, flow=rec.flow)
+                   snippets=rec.snippets, flow=rec.flow, spotting=rec.card.get("spotting"))
 
 
 def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequence[str],

@@ -17,8 +17,10 @@ from miburi.errors import MiburiError
 
 # Classifier spotting for generated scenes: the rooms have passers-by and moving objects behind
 # the person in a quarter of the clips, which a motion gate cannot tell from a gesture
-# (docs/results.md). `miburi demo` and the live bench use it.
-DEMO_SPOTTING = {"no_gate": True, "window": 3.0, "threshold": 0.25, "release": 0.18, "snippets": 10}
+# (docs/results.md). `miburi demo` and the live bench use it; the threshold and release come from
+# the model's card, chosen for this mode on validation scenes (bench/spotting_study.py --tune).
+DEMO_SPOTTING = {"no_gate": True, "window": 3.0, "snippets": 10}
+DEFAULT_THRESHOLD, DEFAULT_RELEASE = 0.5, 0.35
 
 
 @dataclass
@@ -35,8 +37,8 @@ class LiveConfig:
     window: float = 4.0
     hop: float = 0.25
     snippets: int | None = None
-    threshold: float = 0.5
-    release: float = 0.35
+    threshold: float | None = None  # None: the model card's for this spotting mode, else DEFAULT_THRESHOLD
+    release: float | None = None
     cooldown: float = 1.0
     energy_on: float = 6.0
     energy_off: float = 4.0
@@ -60,6 +62,28 @@ class LiveConfig:
                 raise MiburiError(f"--{name.replace('_', '-')} must be > 0, got {getattr(self, name)}")
         if self.snippets is not None and self.snippets < 1:
             raise MiburiError(f"--snippets must be >= 1, got {self.snippets}")
+        for name in ("threshold", "release"):
+            v = getattr(self, name)
+            if v is not None and not 0.0 < v <= 1.0:
+                raise MiburiError(f"--{name} is a probability in (0, 1], got {v}")
+
+
+def spotting_settings(args: LiveConfig, recognizer) -> dict:
+    """threshold, release and min_windows for this run: the flags where given, else the model's
+    operating point where its card has one for this mode (gate or not), else the defaults."""
+    card = dict(getattr(recognizer, "spotting", None) or {})
+    if bool(card.get("no_gate")) != bool(args.no_gate):
+        card = {}
+    threshold = args.threshold if args.threshold is not None else float(card.get("threshold", DEFAULT_THRESHOLD))
+    if args.release is not None:
+        release = args.release
+    elif args.threshold is None and "release" in card:
+        release = float(card["release"])
+    else:
+        release = min(DEFAULT_RELEASE, 0.7 * threshold)
+    if release > threshold:
+        raise MiburiError(f"--release {release:g} must not be above --threshold {threshold:g}")
+    return {"threshold": threshold, "release": release, "min_windows": int(card.get("min_windows", 2))}
 
 
 def _log(msg: str) -> None:
@@ -88,9 +112,10 @@ def _flow(args, recognizer):
     return recognizer.flow if recognizer.flow is not None else load_method("dis-fast")
 
 
-def run_live(args: LiveConfig, *, extra_sinks=(), stats=None) -> int:
+def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> int:
     """`extra_sinks`: more command sinks (objects with send/close) beside `sinks`, e.g. the
-    demo's in-process robot; `stats`: a Stats to fill, for callers that report it."""
+    demo's in-process robot; `stats`: a Stats to fill, for callers that report it; `on_probs`:
+    called with (stream time, class probabilities) of every window, e.g. to replay spotting."""
     import torch
 
     from miburi.live.decisions import DecisionConfig, Spotter
@@ -112,7 +137,7 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None) -> int:
                         max_gesture=2 * args.window)
     # without the gate a gesture stays in the trailing window for `window` s: cool down that long
     cooldown = max(args.cooldown, args.window) if args.no_gate else args.cooldown
-    cfg = DecisionConfig(threshold=args.threshold, release=args.release, cooldown=cooldown,
+    cfg = DecisionConfig(**spotting_settings(args, recognizer), cooldown=cooldown,
                          max_latency=args.max_latency, gate=not args.no_gate, motion=motion)
     spotter = Spotter(recognizer.classes, cfg)
     sinks: list = []
@@ -145,7 +170,7 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None) -> int:
                 sink.send(message)
 
         pipeline = Pipeline(stream, flow, recognizer, spotter, stats=stats, on_decision=on_decision,
-                            on_frame=view[1] if view else None, on_probs=view[0].on_probs if view else None,
+                            on_frame=view[1] if view else None, on_probs=_both(view[0].on_probs if view else None, on_probs),
                             config=PipelineConfig(window=args.window, hop=args.hop, max_frames=args.max_frames,
                                                   duration=args.duration))
         ticker = _Ticker(stats) if args.stats else None
@@ -163,6 +188,12 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None) -> int:
     if args.stats:
         print(f"miburi: stats: {stats.format()}", file=sys.stderr)
     return 0
+
+
+def _both(a, b):
+    if a is None or b is None:
+        return a or b
+    return lambda t, p: (a(t, p), b(t, p))
 
 
 def _views(args, recognizer, stats, stream, closers):

@@ -1,0 +1,36 @@
+"""Which threshold a live run spots with: the flags, else the model's operating point for the
+mode it runs in (its card's "spotting"), else the defaults; nonsense is refused."""
+
+from __future__ import annotations
+
+import pytest
+
+from miburi.errors import MiburiError
+from miburi.robot.app import DEFAULT_THRESHOLD, LiveConfig, spotting_settings
+
+
+class _Model:
+    spotting = {"no_gate": True, "threshold": 0.65, "release": 0.325, "min_windows": 3}
+
+
+def _cfg(**kw) -> LiveConfig:
+    return LiveConfig(source="x.mp4", **kw)
+
+
+def test_the_card_applies_in_its_own_mode_only():
+    assert spotting_settings(_cfg(no_gate=True), _Model()) == {"threshold": 0.65, "release": 0.325, "min_windows": 3}
+    gated = spotting_settings(_cfg(), _Model())  # the card's point was chosen without the motion gate
+    assert gated["threshold"] == DEFAULT_THRESHOLD and gated["min_windows"] == 2
+
+
+def test_flags_win_and_a_lone_threshold_brings_its_own_release():
+    assert spotting_settings(_cfg(no_gate=True, threshold=0.4, release=0.2), _Model())["threshold"] == 0.4
+    s = spotting_settings(_cfg(no_gate=True, threshold=0.4), _Model())
+    assert s["release"] == pytest.approx(0.28)  # not the card's 0.325, which belongs to its own threshold
+
+
+def test_nonsense_is_refused():
+    with pytest.raises(MiburiError, match="--threshold is a probability"):
+        _cfg(threshold=2.0)
+    with pytest.raises(MiburiError, match="must not be above"):
+        spotting_settings(_cfg(threshold=0.3, release=0.5), _Model())
