@@ -103,6 +103,12 @@ RUNS: dict[str, Run] = {
                               "a whole gesture from part of one, a classifier per segment can",
                               BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--partial-none", "0.25",
                                       "--consensus", "order"], base="segments-7"),
+    "length-15": Run("segments-7 with 15 flow fields per snippet (half a second)",
+                     BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "15"],
+                     base="length-10"),
+    "length-10-stab": Run("length-10 over stabilized DIS-medium (the camera's motion taken out)",
+                          BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
+                          flow="dis-stab", base="length-10"),
 }
 
 

@@ -87,6 +87,7 @@ def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
     from miburi.robot.app import DEMO_SPOTTING, LiveConfig
 
     min_windows = settings.pop("min_windows", 2)
+    switch_hold = settings.pop("switch_hold", 0)
     cfg = LiveConfig(source=str(video), model=model, **{**DEMO_SPOTTING, **settings})
     if not cfg.no_gate or cfg.window != DEMO_SPOTTING["window"] or cfg.snippets != DEMO_SPOTTING["snippets"]:
         raise SystemExit("replay: only the spotter's settings can change (windows were recorded as computed)")
@@ -94,7 +95,7 @@ def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
     if cfg.threshold is None or cfg.release is None:
         raise SystemExit("replay: give threshold and release")
     spotter = Spotter(classes, DecisionConfig(threshold=cfg.threshold, release=cfg.release, gate=False,
-                                              min_windows=min_windows,
+                                              min_windows=min_windows, switch_hold=switch_hold,
                                               cooldown=max(cfg.cooldown, cfg.window), max_latency=cfg.max_latency))
     data = np.load(SCENES_DIR / "probs" / f"{Path(model).name}_{video.stem}.npz")
     decisions = []
@@ -120,8 +121,9 @@ def measure(model: str, threads: int) -> dict:
     return rec
 
 
-GRID = [{"threshold": th, "release": round(th * r, 3), "min_windows": mw}
-        for th in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85) for r in (0.5, 0.7, 0.9) for mw in (1, 2, 3, 4)]
+GRID = [{"threshold": th, "release": round(th * r, 3), "min_windows": mw, "switch_hold": sh}
+        for th in (0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85) for r in (0.5, 0.7, 0.9) for mw in (1, 2, 3, 4)
+        for sh in (0, 4, 6, 8)]
 
 
 def tune(model: str) -> dict:

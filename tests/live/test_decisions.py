@@ -110,3 +110,18 @@ def test_classifier_driven_spotting_without_gate():
     ds = run(Spotter(CLASSES, cfg), script)
     assert [(d.kind, d.gesture) for d in ds] == [("command", "no"), ("cooldown", "no")]
     assert run(Spotter(CLASSES, cfg), [(4, STILL, none)]) == []
+
+
+def test_a_class_held_briefly_before_another_is_its_start_misread():
+    """Without a gate a new class taking over ends the held one as a gesture of its own (back to
+    back gestures), unless it was held fewer than `switch_hold` windows: then it was the start of
+    the new gesture read wrong, and only the new one is commanded."""
+    none, yes = (0.1, 0.1, 0.8), (0.8, 0.1, 0.1)
+    brief = [(1, STILL, none), (0.75, STILL, yes), (2.0, STILL, YES), (1, STILL, none)]  # 3 windows of yes, then no
+    split = run(Spotter(CLASSES, DecisionConfig(gate=False)), brief)
+    assert [(d.kind, d.gesture) for d in split] == [("command", "yes"), ("command", "no")]
+    merged = run(Spotter(CLASSES, DecisionConfig(gate=False, switch_hold=4)), brief)
+    assert [(d.kind, d.gesture) for d in merged] == [("command", "no")]
+    long = [(1, STILL, none), (2.0, STILL, yes), (2.0, STILL, YES), (1, STILL, none)]  # yes held 8 windows
+    kept = run(Spotter(CLASSES, DecisionConfig(gate=False, switch_hold=4)), long)
+    assert [(d.kind, d.gesture) for d in kept] == [("command", "yes"), ("command", "no")]

@@ -18,7 +18,8 @@ def _cfg(**kw) -> LiveConfig:
 
 
 def test_the_card_applies_in_its_own_mode_only():
-    assert spotting_settings(_cfg(no_gate=True), _Model()) == {"threshold": 0.65, "release": 0.325, "min_windows": 3}
+    assert spotting_settings(_cfg(no_gate=True), _Model()) == {"threshold": 0.65, "release": 0.325, "min_windows": 3,
+                                                               "switch_hold": 0}
     gated = spotting_settings(_cfg(), _Model())  # the card's point was chosen without the motion gate
     assert gated["threshold"] == DEFAULT_THRESHOLD and gated["min_windows"] == 2
 

@@ -32,6 +32,7 @@ class DecisionConfig:
     threshold: float = 0.5
     release: float = 0.35
     min_windows: int = 2
+    switch_hold: int = 0  # without a gate: windows a class must have been held before another one ends it
     cooldown: float = 1.0  # s after the end of a commanded gesture
     min_gesture: float = 0.5
     max_latency: float = 2.0
@@ -106,7 +107,8 @@ class Spotter:
         seg = self.segment or (self._closed[0] if self._closed else None)
         if seg is not None and probs is not None:
             switched = self._vote(seg, np.asarray(probs, np.float64))
-            if switched and not self.cfg.gate and seg is self.segment and self._closed is None:
+            if switched and not self.cfg.gate and seg is self.segment and self._closed is None \
+                    and not self._misread(seg, switched):
                 # without a gate, gestures done back to back never let the classifier fall to
                 # `none` in between: a new class taking over ends one gesture and starts the next
                 new = _Segment(start=t)
@@ -123,6 +125,18 @@ class Spotter:
         closed, end, end_wall = self._closed
         self._closed = None
         return [self._decide(closed, end, end_wall, t, now)]
+
+    def _misread(self, seg: _Segment, switched: str) -> bool:
+        """A class held for fewer than `switch_hold` windows before `switched` took over was the
+        start of this gesture misread (the first second of stop-follow-me looks like yes), not a
+        gesture of its own: its support is dropped and the segment goes on as `switched`."""
+        others = [c for c in seg.hits if c not in (switched, self.cfg.none_class)]
+        if max((seg.hits[c] for c in others), default=0) >= self.cfg.switch_hold:
+            return False
+        for c in others:
+            seg.support.pop(c, None)
+            seg.hits.pop(c, None)
+        return True
 
     def _classifier_segments(self, t: float, p: np.ndarray) -> None:
         top = int(np.argmax(p))

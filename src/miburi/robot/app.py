@@ -69,7 +69,8 @@ class LiveConfig:
 
 
 def spotting_settings(args: LiveConfig, recognizer) -> dict:
-    """threshold, release and min_windows for this run: the flags where given, else the model's
+    """threshold, release, min_windows and switch_hold (miburi.live.decisions) for this run: the
+    flags where given, else the model's
     operating point where its card has one for this mode (gate or not), else the defaults."""
     card = dict(getattr(recognizer, "spotting", None) or {})
     if bool(card.get("no_gate")) != bool(args.no_gate):
@@ -83,7 +84,8 @@ def spotting_settings(args: LiveConfig, recognizer) -> dict:
         release = min(DEFAULT_RELEASE, 0.7 * threshold)
     if release > threshold:
         raise MiburiError(f"--release {release:g} must not be above --threshold {threshold:g}")
-    return {"threshold": threshold, "release": release, "min_windows": int(card.get("min_windows", 2))}
+    return {"threshold": threshold, "release": release, "min_windows": int(card.get("min_windows", 2)),
+            "switch_hold": int(card.get("switch_hold", 0))}
 
 
 def _log(msg: str) -> None:
