@@ -174,7 +174,7 @@ def report() -> str:
              "| model | val ok | val missed / wrong / repeated / false | val stray | unseen ok | "
              "unseen missed / wrong / repeated / false | unseen stray | date, machine |",
              "|---|---:|---|---:|---:|---|---:|---|"]
-    for path in sorted(RECORDS.glob("*.json")):
+    for path in sorted(p for p in RECORDS.glob("*.json") if not p.name.endswith(".tuned.json")):
         rec = json.loads(path.read_text())
         cells = []
         for name in SCENES:
@@ -184,6 +184,17 @@ def report() -> str:
             bad = " / ".join(str(verdicts.count(v)) for v in ("missed", "wrong", "repeated", "false command"))
             cells += [f"{ok}/{total}", bad, str(sum(r["stray"] for r in runs))]
         lines.append(f"| {rec['model']} | " + " | ".join(cells) + f" | {rec['date']}, {rec['machine']} |")
+    lines += ["", "The rows above spot with the settings each card had when it was measured. Tuned: the settings that "
+              "do best on the validation scenes (`--tune MODEL`: the recorded windows replayed over "
+              f"{len(GRID)} settings of threshold, release, min_windows and switch_hold), and the unseen scenes with them:",
+              "", "| model | threshold | release | min_windows | switch_hold | val ok | unseen ok | stray (val, unseen) | date |",
+              "|---|---:|---:|---:|---:|---:|---:|---|---|"]
+    for path in sorted(RECORDS.glob("*.tuned.json")):
+        r = json.loads(path.read_text())
+        b = r["best"]
+        lines.append(f"| {r['model']} | {b['threshold']:g} | {b['release']:g} | {b['min_windows']} | {b.get('switch_hold', 0)} | "
+                     f"{r['val_ok']}/{r['scripted']} | {r['unseen_ok']}/{r['scripted']} | {r['val_stray']}, "
+                     f"{r['unseen_stray']} | {r['date']} |")
     text = "\n".join(lines) + "\n"
     atomic_write_text(REPORT, text)
     return text
@@ -203,6 +214,13 @@ def main(argv=None) -> int:
         print(json.dumps({k: v for k, v in res.items() if k not in ("grid", "unseen")}, indent=1))
         if a.write:
             write_card(a.tune, res)
+        from miburi.utils.atomic import atomic_write_text
+
+        RECORDS.mkdir(parents=True, exist_ok=True)
+        rec = {k: v for k, v in res.items() if k != "grid"}
+        rec["date"] = dt.date.today().isoformat()
+        atomic_write_text(RECORDS / f"{Path(a.tune).name}.tuned.json", json.dumps(rec, indent=1) + "\n")
+        print(report())
         return 0
     for model in [] if a.report_only else a.model:
         measure(model, a.threads)
