@@ -31,7 +31,7 @@ RUNS_DIR = ROOT / "runs" / "recognizer"
 BEGIN, END = "<!-- recognizer-results:begin -->", "<!-- recognizer-results:end -->"
 DATA = "data/miburi_v2_320"
 CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2",  # + _seed1, _seed2, _s100
-          "dis-fast": "data/cache_v2/disf320p2", "dis-stab": "data/cache_v2/dism320p2st"}
+          "dis-fast": "data/cache_v2/disf320p2"}
 SETS = {  # name -> (data set spec, cache suffix)
     "train": (f"miburi:{DATA}:train", ""),
     "rep4": (f"miburi:{DATA}:test", ""),
@@ -95,10 +95,6 @@ RUNS: dict[str, Run] = {
                         "(for live spotting: no command before the gesture is whole)",
                         BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--partial-none", "0.3"],
                         base="segments-7"),
-    "stabilized": Run("segments-7 over DIS-medium with the camera's motion taken out (a robust affine fit per "
-                      "field: TSN's warped flow)",
-                      BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7"], flow="dis-stab",
-                      base="segments-7"),
     "partial-none-order": Run("partial-none (25 %) with the order-aware consensus: averaged snippet scores cannot tell "
                               "a whole gesture from part of one, a classifier per segment can",
                               BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--partial-none", "0.25",
@@ -106,9 +102,6 @@ RUNS: dict[str, Run] = {
     "length-15": Run("segments-7 with 15 flow fields per snippet (half a second)",
                      BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "15"],
                      base="length-10"),
-    "length-10-stab": Run("length-10 over stabilized DIS-medium (the camera's motion taken out)",
-                          BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
-                          flow="dis-stab", base="length-10"),
 }
 
 

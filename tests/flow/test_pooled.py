@@ -27,3 +27,14 @@ def test_load_method_pool_wraps_and_keeps_gradients():
     assert load_method("dis-fast", pool=4)(torch.rand(1, 3, 48, 64), torch.rand(1, 3, 48, 64))["flow"].shape == (1, 2, 12, 16)
     with pytest.raises(MiburiError, match="pool"):
         load_method("dis-fast", pool=0)
+
+
+def test_another_method_can_be_given_the_same_pooling():
+    """`miburi run --flow X` over a model trained on pooled flow must pool X the same way."""
+    from miburi.flow.methods import load_method, post_steps
+    from miburi.flow.pooled import PooledFlow
+
+    m = load_method("dis-fast", pool=2)
+    assert post_steps(m) == {"pool": 2} and post_steps(load_method("dis-fast")) == {"pool": 1}
+    other = load_method("farneback", **post_steps(m))
+    assert isinstance(other, PooledFlow) and other.factor == 2

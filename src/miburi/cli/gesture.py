@@ -29,8 +29,6 @@ def register(sub) -> None:
     p.add_argument("--size", default="340x256", help="frame size WxH the flow is computed at (default 340x256, TSN's)")
     p.add_argument("--pool", type=int, default=1, metavar="N",
                    help="average-pool the flow field by N after computing it at --size (default 1)")
-    p.add_argument("--stabilize", action="store_true",
-                   help="take the camera's own motion out of each field (robust affine fit, TSN's warped flow)")
     p.add_argument("--out", required=True, help="cache folder")
     p.add_argument("--format", choices=("jpg", "npy"), default="jpg",
                    help="jpg: TSN's 8-bit images (±20 px); npy: float16 arrays (default jpg)")
@@ -80,12 +78,11 @@ def cmd_extract_flow(args) -> int:
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
     if args.flow.lower() == "exact":
         return _extract_exact(args, dataset, size)
-    method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool, stabilize=args.stabilize)
+    method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool)
     name = getattr(method, "model_name", None) or args.flow.lower()
     # what makes two caches differ beyond the method's name: resuming must not mix them
     tags = {"net_width": getattr(method, "width", None), "weights": Path(args.weights).name if args.weights else None}
     tags["pool"] = args.pool if args.pool > 1 else None  # None = 1, as caches from before --pool read
-    tags["stabilize"] = True if args.stabilize else None  # None: absent, as caches from before it read
     t0 = time.perf_counter()
     s = extract_dataset(dataset, method, args.out, method_name=name, size=size, fmt=args.format,
                         batch=args.batch, device=args.device, tags=tags, progress=not args.quiet,
@@ -106,9 +103,8 @@ def cmd_extract_flow(args) -> int:
 def _extract_exact(args, dataset, size) -> int:
     from miburi.gesture.train.gtcache import write_gt_cache
 
-    if args.weights or args.width or args.stabilize:
-        raise MiburiError("--flow exact reads the generator's ground truth: --weights, --width and --stabilize "
-                          "do not apply")
+    if args.weights or args.width:
+        raise MiburiError("--flow exact reads the generator's ground truth: --weights and --width do not apply")
     if args.pool < 1:
         raise MiburiError(f"--pool must be >= 1, got {args.pool}")
     t0 = time.perf_counter()

@@ -36,9 +36,6 @@ _TRAIN_FLAGS = [
                                                           "(default 340x256 for bninception, 170x128 for small)")),
     ("--flow-pool", "flow_pool", dict(type=_positive_int, metavar="N", help="average-pool on-the-fly flow by N "
                                                                              "(a cache records its own; default 1)")),
-    ("--flow-stabilize", "flow_stabilize", dict(action="store_const", const=True,
-                                                help="take the camera's motion out of on-the-fly flow (a cache "
-                                                     "records its own: extract-flow --stabilize)")),
     ("--backbone", "backbone", dict(choices=["bninception", "small"], help="TSN backbone (default small)")),
     ("--segments", "segments", dict(type=_positive_int, help="K segments per video in training (default 3)")),
     ("--length", "length", dict(type=_positive_int, help="flow fields per snippet (default 5, TSN's): longer "

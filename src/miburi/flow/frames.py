@@ -54,10 +54,6 @@ def pair_flow(method: torch.nn.Module, frames: np.ndarray, starts, *, batch: int
         raise DataError("no frame pairs to compute flow for")
     if starts.min() < 0 or starts.max() + 1 >= frames.shape[0]:
         raise DataError(f"pair starts {starts.min()}..{starts.max()} outside a clip of {frames.shape[0]} frames")
-    from .stabilize import StabilizedFlow, stabilize
-
-    if isinstance(method, StabilizedFlow):  # the camera's motion comes out of whatever the method gives
-        return stabilize(pair_flow(method.method, frames, starts, batch=batch, device=device, workers=workers))
     classical, factor = _classical(method)
     if classical is None:
         out = []

@@ -16,10 +16,9 @@ def list_methods() -> list[str]:
 
 
 def load_method(name: str | None = None, *, weights: str | None = None, width: float | None = None,
-                pool: int = 1, stabilize: bool = False) -> nn.Module:
+                pool: int = 1) -> nn.Module:
     """Resolve `name` (+ weights) to a ready module in eval mode; `pool` > 1 average-pools its
-    output field by that factor (`miburi.flow.pooled`), then `stabilize` takes the camera's
-    motion out of it (`miburi.flow.stabilize`).
+    output field by that factor (`miburi.flow.pooled`).
 
     With only `weights`, the model card beside them names the network and width; a name or
     width that contradicts the card is an error rather than a silent mismatch.
@@ -37,7 +36,7 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     if key in classical.list_classical():
         if weights:
             raise MiburiError(f"classical method {name!r} takes no weights (got {weights})")
-        return _wrapped(classical.create_classical(key).eval(), pool, stabilize)
+        return _pooled(classical.create_classical(key).eval(), pool)
     check_card(card, model=name, width=width, where=weights)
     if width is None:
         width = card.get("width") if card.get("width") is not None else 1.0
@@ -47,27 +46,23 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     if weights:
         load_into(model, weights)
     model.card = card
-    return _wrapped(model.eval(), pool, stabilize)
+    return _pooled(model.eval(), pool)
 
 
-def _wrapped(method: nn.Module, pool: int, stabilize: bool) -> nn.Module:
+def _pooled(method: nn.Module, pool: int) -> nn.Module:
+    if int(pool) == 1:
+        return method
     from .pooled import PooledFlow
-    from .stabilize import StabilizedFlow
 
-    if int(pool) > 1:
-        method = PooledFlow(method, int(pool)).eval()
-    return StabilizedFlow(method).eval() if stabilize else method
+    return PooledFlow(method, int(pool)).eval()
 
 
 def post_steps(method: nn.Module) -> dict:
-    """What `load_method` wrapped around a method: {"pool": N, "stabilize": bool}, so another
-    method can be given the same (`load_method(other, **post_steps(m))`)."""
+    """What `load_method` wrapped around a method ({"pool": N}), so another method can be given
+    the same (`load_method(other, **post_steps(m))`)."""
     from .pooled import unpooled
-    from .stabilize import StabilizedFlow
 
-    stabilize = isinstance(method, StabilizedFlow)
-    _, pool = unpooled(method.method if stabilize else method)
-    return {"pool": pool, "stabilize": stabilize}
+    return {"pool": unpooled(method)[1]}
 
 
 def image_tensor(image):

@@ -54,13 +54,6 @@ class PooledFlow(FlowWrapper):
         return {**out, "flow": pool_flow(out["flow"], self.factor)}
 
 
-def bare(method: nn.Module) -> nn.Module:
-    """The method under every wrapper (pooling, stabilisation): what holds the weights."""
-    while isinstance(method, FlowWrapper):
-        method = method.method
-    return method
-
-
 def unpooled(method: nn.Module) -> tuple[nn.Module, int]:
     """(the method under any PooledFlow wrappers, their total factor)."""
     factor = 1

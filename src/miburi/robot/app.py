@@ -110,7 +110,7 @@ def _flow(args, recognizer):
         if recognizer.flow is None:
             return load_method(args.flow, weights=args.flow_weights)
         _log("note: --flow replaces the flow method the model was trained with")
-        return load_method(args.flow, weights=args.flow_weights, **post_steps(recognizer.flow))  # its pooling too
+        return load_method(args.flow, weights=args.flow_weights, **post_steps(recognizer.flow))  # pooled as trained
     return recognizer.flow if recognizer.flow is not None else load_method("dis-fast")
 
 

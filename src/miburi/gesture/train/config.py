@@ -17,7 +17,7 @@ DEFAULT_LR = {"sgd": 0.005, "adam": 1e-3}  # TSN's flow-branch lr; Adam's usual 
 LR_DROPS = (0.6, 0.9)  # TSN flow: x0.1 at 12k and 18k of 20k iterations
 CLIP_GRAD = 20.0  # TSN's gradient-norm clip for the flow branch
 # settings that decide the model, the data order or the optimisation: fixed once a run started
-FIXED_ON_RESUME = ("dataset", "flow", "flow_weights", "flow_size", "flow_pool", "flow_stabilize", "backbone", "segments", "length", "input_size", "dropout",
+FIXED_ON_RESUME = ("dataset", "flow", "flow_weights", "flow_size", "flow_pool", "backbone", "segments", "length", "input_size", "dropout",
                    "end_to_end", "batch", "lr", "flow_lr", "optimizer", "weight_decay", "seed", "partial_bn",
                    "rgb_weights", "flow_loss", "init", "consensus", "partial_none")
 DEFAULT_FLOW_SIZE = {"bninception": (340, 256), "small": (170, 128)}  # (W, H), TSN's 340x256 or half
@@ -31,7 +31,6 @@ class TSNTrainConfig:
     flow_weights: str | None = None
     flow_size: tuple[int, int] | None = None  # (W, H) frames are decoded at for on-the-fly flow
     flow_pool: int = 1  # on-the-fly flow is average-pooled by this factor (miburi.flow.pooled)
-    flow_stabilize: bool = False  # on-the-fly flow has the camera's motion taken out (miburi.flow.stabilize)
     backbone: str = "small"
     segments: int = 3
     length: int = 5
@@ -77,9 +76,6 @@ class TSNTrainConfig:
             self.flow_size = tuple(int(v) for v in self.flow_size)
         if int(self.flow_pool) < 1:
             raise MiburiError(f"--flow-pool must be >= 1, got {self.flow_pool}")
-        if self.flow_stabilize and self.uses_cache:
-            raise MiburiError("--flow-stabilize is for on-the-fly flow; a cache records its own "
-                              "(`gesture extract-flow --stabilize`)")
         if self.end_to_end and self.uses_cache:
             raise MiburiError("--end-to-end trains the flow network, so it needs --flow METHOD, not a cache")
         if not 0.0 <= float(self.dropout) < 1.0:

@@ -50,7 +50,7 @@ def scan_cache(dataset: GestureDataset, cache, *, warn=None) -> tuple[list[Video
         if m is None or int(m.get("pairs", 0)) < 1:
             missing.append(it.clip_id)
             continue
-        key = {k: m.get(k) for k in ("method", "size", "format", "pool", "stabilize")}
+        key = {k: m.get(k) for k in ("method", "size", "format", "pool")}
         if first is None:
             first = dict(m)
         elif key != {k: first.get(k) for k in key}:

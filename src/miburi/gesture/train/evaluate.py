@@ -72,19 +72,17 @@ def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDat
 
 
 def check_cache(recognizer: Recognizer, dataset: GestureDataset, cache) -> None:
-    """The cache must hold the flow the model reads: same method, frame size, pool and stabilisation."""
+    """The cache must hold the flow the model reads: same method, frame size and pool."""
     from miburi.gesture.flowcache import clip_dir, read_marker
 
     flow = recognizer.card["flow"]
-    want = {"method": flow["method"], "size": "{}x{}".format(*flow["size"]), "pool": int(flow.get("pool") or 1),
-            "stabilize": bool(flow.get("stabilize"))}
+    want = {"method": flow["method"], "size": "{}x{}".format(*flow["size"]), "pool": int(flow.get("pool") or 1)}
     for it in dataset.items:
         m = read_marker(clip_dir(cache, it.clip_id))
         if m is None:
             raise MiburiError(f"{clip_dir(cache, it.clip_id)}: no extracted flow for {it.clip_id} (extract it with "
                               f"`miburi gesture extract-flow --flow {want['method']} --out {cache}`)")
-        have = {"method": m.get("method"), "size": m.get("size"), "pool": int(m.get("pool") or 1),
-                "stabilize": bool(m.get("stabilize"))}
+        have = {"method": m.get("method"), "size": m.get("size"), "pool": int(m.get("pool") or 1)}
         if have != want:
             raise MiburiError(f"{clip_dir(cache, it.clip_id)}: cache holds {have}, the model reads {want}")
 

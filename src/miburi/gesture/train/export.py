@@ -19,11 +19,9 @@ from .config import TSNTrainConfig
 
 
 def flow_record(cfg: TSNTrainConfig, *, method: str, width: float | None, size: tuple[int, int],
-                pool: int = 1, stabilize: bool = False) -> dict:
-    """`size`: the frames the flow is computed from; `pool`: the factor the field is pooled by;
-    `stabilize`: the camera's motion is taken out of it (miburi.flow.stabilize)."""
+                pool: int = 1) -> dict:
+    """`size`: the frames the flow is computed from; `pool`: the factor the field is pooled by."""
     return {"method": method, "width": width, "size": [int(size[0]), int(size[1])], "pool": int(pool),
-            "stabilize": bool(stabilize),
             "source": cfg.flow if cfg.uses_cache else "on-the-fly", "end_to_end": bool(cfg.end_to_end),
             "init_weights": cfg.flow_weights}
 

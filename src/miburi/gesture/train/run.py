@@ -60,12 +60,11 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
                             input_size=cfg.input_size, seed=cfg.seed, partial_none=cfg.partial_none,
                             spans=gesture_spans(dataset, items) if cfg.partial_none > 0 else None)
         size = (int(marker["width"]), int(marker["height"]))
-        record = flow_record(cfg, method=method, width=flow_card.get("width"), size=size, pool=int(marker.get("pool") or 1),
-                             stabilize=bool(marker.get("stabilize")))
+        record = flow_record(cfg, method=method, width=flow_card.get("width"), size=size, pool=int(marker.get("pool") or 1))
         return clips, None, record, flow_card
     from miburi.flow.methods import load_method
 
-    net = load_method(cfg.flow, weights=cfg.flow_weights, pool=cfg.flow_pool, stabilize=cfg.flow_stabilize)
+    net = load_method(cfg.flow, weights=cfg.flow_weights, pool=cfg.flow_pool)
     method = getattr(net, "model_name", None) or cfg.flow.lower()
     trainable = any(True for _ in net.parameters())
     if cfg.end_to_end and not trainable:
@@ -77,8 +76,7 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
     check_labels(dataset)
     clips = FrameClips(dataset.items, size=cfg.frames_size, segments=cfg.segments, length=cfg.length,
                        seed=cfg.seed, with_gt=cfg.end_to_end and cfg.flow_loss > 0)
-    record = flow_record(cfg, method=method, width=getattr(net, "width", None), size=cfg.frames_size, pool=cfg.flow_pool,
-                         stabilize=cfg.flow_stabilize)
+    record = flow_record(cfg, method=method, width=getattr(net, "width", None), size=cfg.frames_size, pool=cfg.flow_pool)
     return clips, net, record, flow_card
 
 

@@ -43,9 +43,9 @@ def save_model_dir(out: str | Path, tsn: TSN, card: dict, *, flow_net: torch.nn.
         save_file(state, str(tmp))
     flow = dict(card["flow"])
     if flow_net is not None:
-        from miburi.flow.pooled import bare
+        from miburi.flow.pooled import unpooled
 
-        flow_net = bare(flow_net)  # the network's own weights; the card's flow.pool/stabilize re-wrap it
+        flow_net, _ = unpooled(flow_net)  # the network's own weights; the card's flow.pool re-wraps it
         save_weights(flow_net, out / FLOW, dict(flow_card or {}))
         flow["weights"] = FLOW
     elif flow_weights is not None:
@@ -103,11 +103,11 @@ def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
     d = Path(path)
     card = card or read_card(d)
     flow = card["flow"]
-    post = {"pool": int(flow.get("pool") or 1), "stabilize": bool(flow.get("stabilize"))}
+    pool = int(flow.get("pool") or 1)
     if flow.get("weights"):
-        return load_method(flow["method"], weights=str(d / flow["weights"]), **post)
+        return load_method(flow["method"], weights=str(d / flow["weights"]), pool=pool)
     check_deployable(d, card)  # never an untrained network in place of the trained one
-    return load_method(flow["method"], **post)
+    return load_method(flow["method"], pool=pool)
 
 
 def check_deployable(path: str | Path, card: dict) -> None:
