@@ -57,7 +57,8 @@ class Run:
 
 
 RUNS: dict[str, Run] = {
-    "shipped": Run("the current model (models/gesture: dropout 0.7, 80 epochs, 12 people)", kind="shipped"),
+    "shipped": Run("the model shipped until session 11 (session 5's: K=3, dropout 0.7, 80 epochs, 12 people; "
+                   "replaced by length-10, its record kept)", kind="shipped"),
     "oracle-12": Run("motion oracle: the generator's joint tracks, the protocol's 12 people", kind="oracle"),
     "oracle-52": Run("motion oracle, 40 more people (seed 100)", kind="oracle", data="both"),
     "exact": Run("segments-7 over exact flow instead of DIS-medium (the ceiling of TSN over flow)",
@@ -102,6 +103,9 @@ RUNS: dict[str, Run] = {
     "length-15": Run("segments-7 with 15 flow fields per snippet (half a second)",
                      BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "15"],
                      base="length-10"),
+    "length-10-order": Run("length-10 with the order-aware consensus",
+                           BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10",
+                                   "--consensus", "order"], base="length-10"),
 }
 
 
@@ -185,7 +189,7 @@ def report() -> str:
              "val = 66 clips of 6 new people (generator seed 2, where settings are chosen); unseen = 132 clips of 6 "
              "other people (seed 1, reported only); seed 3: 132 clips of 6 more people rendered at the camera's 640x480 "
              "(resized to 320x240 as `miburi run` does) and the same clips rendered at 320x240. "
-             "p: exact McNemar against the shipped model on the same clips.", "",
+             "p: exact McNemar against the model shipped before this study (row shipped) on the same clips.", "",
              "| run | change | train | rep 4 | val | unseen | p (val) | p (unseen) | seed 3 at 640 / 320 | steps | "
              "date, machine |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
@@ -202,7 +206,7 @@ def report() -> str:
                      f"{p.get('val', '-')} | {p.get('unseen', '-')} | {acc('cam640')} / {acc('cam320')} | "
                      f"{rec.get('steps') or '-'} | "
                      f"{rec['date']}, {rec['machine']} |")
-    lines += ["", "(w/l): clips the run gets right and the shipped model wrong / the reverse.", ""]
+    lines += ["", "(w/l): clips the run gets right and the previously shipped model wrong / the reverse.", ""]
     lines += ["One lever at a time: each run against the run it changes (exact McNemar, same clips):", "",
               "| run | against | val: acc vs base, p (w/l) | unseen: acc vs base, p (w/l) |", "|---|---|---|---|"]
     for r in order:
@@ -243,6 +247,8 @@ def main(argv=None) -> int:
         for run in [r.strip() for r in a.runs.split(",") if r.strip()]:
             if run not in RUNS:
                 raise SystemExit(f"unknown run {run!r}; known: {', '.join(RUNS)}")
+            if RUNS[run].kind == "shipped" and (RECORDS / f"{run}.json").exists():
+                continue  # the model it measured is no longer in models/gesture; its record stands
             train(run, a.threads)
             save(run, evaluate(run, a.threads))
     print(report())

@@ -28,7 +28,7 @@ REPORT = ROOT / "docs" / "results_spotting.md"
 SCENES_DIR = ROOT / "runs" / "spotting"
 SCRIPT = ("pick-bag,drop-bag,none:scratch,follow-me,stop-follow-me,bring-drink,none:distractor,bring-food,"
           "on-the-left,on-the-right,none:walk,yes,no")
-SCENES = {"val": (2, (1, 2, 3)), "unseen": (1, (1, 2, 3))}  # set -> (generator seed, users)
+SCENES = {"val": (2, (1, 2, 3, 4, 5, 6)), "unseen": (1, (1, 2, 3, 4, 5, 6))}  # set -> (generator seed, users)
 SIZE = (640, 480)
 
 
@@ -63,13 +63,19 @@ def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
     from miburi.utils.atomic import atomic_path
 
     name = f"{Path(model).name}_{video.stem}"
+    probs = SCENES_DIR / "probs" / f"{name}.npz"
+    if probs.exists() and probs.stat().st_mtime > (Path(model) / "model.safetensors").stat().st_mtime:
+        from miburi.live.recognizer import load_recognizer
+        from miburi.robot.app import spotting_settings
+
+        settings = spotting_settings(LiveConfig(source=str(video), model=model, **DEMO_SPOTTING), load_recognizer(model))
+        return replay(model, video, timeline, settings)  # the windows are the same; replay is exact
     log = SCENES_DIR / "commands" / f"{name}.jsonl"
     log.parent.mkdir(parents=True, exist_ok=True)
     log.unlink(missing_ok=True)
     cfg = LiveConfig(source=str(video), sinks=[f"jsonl:{log}"], model=model, threads=threads, **DEMO_SPOTTING)
     trace: list[tuple[float, np.ndarray]] = []
     run_live(cfg, on_probs=lambda t, p: trace.append((float(t), np.asarray(p, np.float32))))
-    probs = SCENES_DIR / "probs" / f"{name}.npz"
     probs.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(probs) as tmp, open(tmp, "wb") as f:
         np.savez(f, t=np.array([t for t, _ in trace]), probs=np.stack([p for _, p in trace]))
@@ -109,12 +115,15 @@ def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
 
 def measure(model: str, threads: int) -> dict:
     from miburi.flow.train.export import cpu_name
+    from miburi.live.recognizer import load_recognizer
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig, spotting_settings
     from miburi.utils.atomic import atomic_write_text
 
     sets = {}
     for name, (seed, users) in SCENES.items():
         sets[name] = [spot(model, *scene(seed, u), threads) for u in users]
-    rec = {"model": model, "script": SCRIPT, "size": f"{SIZE[0]}x{SIZE[1]}", "sets": sets,
+    used = spotting_settings(LiveConfig(source="-", model=model, **DEMO_SPOTTING), load_recognizer(model))
+    rec = {"model": model, "script": SCRIPT, "size": f"{SIZE[0]}x{SIZE[1]}", "sets": sets, "settings": used,
            "date": dt.date.today().isoformat(), "machine": f"{cpu_name()}, {os.cpu_count()} cores"}
     RECORDS.mkdir(parents=True, exist_ok=True)
     atomic_write_text(RECORDS / f"{Path(model).name}.json", json.dumps(rec, indent=1) + "\n")
@@ -170,10 +179,10 @@ def report() -> str:
              f"Each scene: one person, `{SCRIPT}` at 640x480, streamed through `miburi run`'s path with the demo's "
              "spotting settings, every frame. ok: the gesture commanded once and nothing else (a non-gesture: no "
              "command); stray: commands overlapping no scripted action. Validation people: generator seed 2, "
-             "users 1-3; unseen: seed 1, users 1-3.", "",
-             "| model | val ok | val missed / wrong / repeated / false | val stray | unseen ok | "
-             "unseen missed / wrong / repeated / false | unseen stray | date, machine |",
-             "|---|---:|---|---:|---:|---|---:|---|"]
+             "users 1-6; unseen: seed 1, users 1-6.", "",
+             "| model | threshold / release / min_windows / switch_hold | val ok | val missed / wrong / repeated / false | "
+             "val stray | unseen ok | unseen missed / wrong / repeated / false | unseen stray | date, machine |",
+             "|---|---|---:|---|---:|---:|---|---:|---|"]
     for path in sorted(p for p in RECORDS.glob("*.json") if not p.name.endswith(".tuned.json")):
         rec = json.loads(path.read_text())
         cells = []
@@ -183,8 +192,10 @@ def report() -> str:
             ok, total = sum(v == "ok" for v in verdicts), len(verdicts)
             bad = " / ".join(str(verdicts.count(v)) for v in ("missed", "wrong", "repeated", "false command"))
             cells += [f"{ok}/{total}", bad, str(sum(r["stray"] for r in runs))]
-        lines.append(f"| {rec['model']} | " + " | ".join(cells) + f" | {rec['date']}, {rec['machine']} |")
-    lines += ["", "The rows above spot with the settings each card had when it was measured. Tuned: the settings that "
+        s = rec.get("settings") or {}
+        used = " / ".join(str(s.get(k, "-")) for k in ("threshold", "release", "min_windows", "switch_hold"))
+        lines.append(f"| {rec['model']} | {used} | " + " | ".join(cells) + f" | {rec['date']}, {rec['machine']} |")
+    lines += ["", "The rows above spot with the settings shown. Tuned: the settings that "
               "do best on the validation scenes (`--tune MODEL`: the recorded windows replayed over "
               f"{len(GRID)} settings of threshold, release, min_windows and switch_hold), and the unseen scenes with them:",
               "", "| model | threshold | release | min_windows | switch_hold | val ok | unseen ok | stray (val, unseen) | date |",
