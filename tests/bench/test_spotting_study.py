@@ -1,0 +1,42 @@
+"""The spotting study's replay: spotting over recorded window probabilities gives exactly the
+commands of the live run that recorded them, so settings can be tuned without the network."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import torch
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tests" / "live"))
+
+from live_clips import CLASSES, FLOW_SIZE, HorizontalMotion, render, write_video  # noqa: E402
+
+from miburi.gesture.synth.sequence import Scripted  # noqa: E402
+from miburi.live.recognizer import save_window_model  # noqa: E402
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location("spotting_study", REPO / "bench" / "spotting_study.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_replay_gives_the_live_runs_commands_and_other_settings_change_them(tmp_path, monkeypatch):
+    torch.set_num_threads(1)
+    study = _study()
+    monkeypatch.setattr(study, "SCENES_DIR", tmp_path / "spotting")
+    model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE, snippets=10,
+                              flow_method="dis-fast")
+    moves = [(50, (0, 0)), (21, (3, 0)), (30, (0, 0)), (21, (-3, 0)), (50, (0, 0))]  # right, rest, left (15 fps)
+    video = write_video(tmp_path / "scene.mp4", render(moves))
+    timeline = [Scripted("on-the-right", 50 / 15, 71 / 15), Scripted("on-the-left", 101 / 15, 122 / 15)]
+    live = study.spot(str(model), video, timeline, 1)  # run_live, windows recorded
+    assert (tmp_path / "spotting" / "probs" / f"m_{video.stem}.npz").exists()
+    defaults = {"threshold": 0.5, "release": 0.35, "min_windows": 2, "switch_hold": 0}  # what run_live used
+    again = study.replay(str(model), video, timeline, dict(defaults))
+    assert [o["got"] for o in again["outcomes"]] == [o["got"] for o in live["outcomes"]]
+    assert live["correct"] == 2  # both gestures commanded once
+    strict = study.replay(str(model), video, timeline, {**defaults, "threshold": 1.0, "release": 0.9})
+    assert strict["correct"] == 0  # no window is that sure: the replay does follow its settings
