@@ -35,3 +35,10 @@ def test_nonsense_is_refused():
         _cfg(threshold=2.0)
     with pytest.raises(MiburiError, match="must not be above"):
         spotting_settings(_cfg(threshold=0.3, release=0.5), _Model())
+
+
+def test_numbers_that_cannot_be_are_refused_before_anything_starts():
+    for kw, msg in [({"fps": float("nan")}, "--fps must be > 0"), ({"threads": 0}, "--threads must be >= 1"),
+                    ({"max_frames": -1}, "--max-frames must be >= 1"), ({"duration": 0.0}, "--duration must be > 0")]:
+        with pytest.raises(MiburiError, match=msg):
+            _cfg(**kw)

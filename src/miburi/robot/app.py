@@ -58,8 +58,13 @@ class LiveConfig:
 
     def __post_init__(self) -> None:
         for name in ("window", "hop", "timeout", "fps", "max_latency"):
-            if getattr(self, name) <= 0:
+            if not getattr(self, name) > 0:  # NaN too
                 raise MiburiError(f"--{name.replace('_', '-')} must be > 0, got {getattr(self, name)}")
+        for name in ("threads", "max_frames"):
+            if getattr(self, name) is not None and getattr(self, name) < 1:
+                raise MiburiError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.duration is not None and not self.duration > 0:
+            raise MiburiError(f"--duration must be > 0, got {self.duration}")
         if self.snippets is not None and self.snippets < 1:
             raise MiburiError(f"--snippets must be >= 1, got {self.snippets}")
         for name in ("threshold", "release"):
