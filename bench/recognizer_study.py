@@ -172,6 +172,10 @@ def save(run: str, evals: dict) -> dict:
                            "correct": per_clip(e, where=f"{run}/{name}")} for name, e in evals.items()}}
     RECORDS.mkdir(parents=True, exist_ok=True)
     atomic_write_text(RECORDS / f"{run}.json", json.dumps(rec, indent=1) + "\n")
+    log = model_dir(run) / "train" / "log.jsonl"
+    if r.kind == "tsn" and log.exists():  # the training curve, beside the scores
+        (RECORDS / "logs").mkdir(exist_ok=True)
+        atomic_write_text(RECORDS / "logs" / f"{run}.train.jsonl", log.read_text())
     return rec
 
 
