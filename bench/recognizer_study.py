@@ -106,6 +106,13 @@ RUNS: dict[str, Run] = {
     "length-10-order": Run("length-10 with the order-aware consensus",
                            BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10",
                                    "--consensus", "order"], base="length-10"),
+    "pretrain-40-l10": Run("length-10 on 40 more generated people instead (seed 100; 15 epochs)",
+                           BASE + ["--epochs", "15", "--dropout", "0.2", "--segments", "7", "--length", "10"],
+                           data="pretrain", base="length-10"),
+    "scale-ft-l10": Run("length-10, pretrained on 40 more people (pretrain-40-l10), then fine-tuned on the protocol's 12 "
+                        "(40 epochs, lr 3e-4)",
+                        BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--length", "10", "--lr", "3e-4",
+                                "--init", "runs/recognizer/pretrain-40-l10"], base="length-10"),
 }
 
 
