@@ -282,3 +282,14 @@ def test_two_ddp_ranks_on_the_cpu_train_the_same_weights_as_one_device(tmp_path)
     with pytest.raises(MiburiError, match="multiple of the device count"):
         train(TrainConfig(model="flownets", dataset=f"chairs:{root}:train", out=str(tmp_path / "odd"), steps=2,
                           devices=2, **{**TINY, "batch": 3}))
+
+
+def test_a_run_whose_every_sample_is_skipped_fails_and_exports_nothing(chairs, tmp_path):
+    """A crop larger than every image: each sample is skipped; that is an error, not a model."""
+    for steps, msg in ((3, "every sample was skipped"), (6, "none trained on")):
+        out = tmp_path / f"run{steps}"
+        cfg = TrainConfig(model="flownets", dataset=f"chairs:{chairs}:train", out=str(out), steps=steps, lr=1e-3,
+                          augment="none", ckpt_every=10, **{**TINY, "crop": (200, 256)})
+        with pytest.raises(MiburiError, match=msg):
+            train(cfg)
+        assert not list(out.glob("*.safetensors"))

@@ -84,8 +84,12 @@ class TrainMonitor(L.Callback):
         module.stats = {"loss": 0.0, "epe": 0.0, "n": 0, "pairs": 0, "skipped": 0}
         for line in module.bad_log:
             print(f"miburi: warning: {line}", file=sys.stderr)
+            self.last_bad = line
         module.bad_log.clear()
         seen = self.prior_pairs + self.pairs + self.skipped
+        if self.prior_pairs + self.pairs == 0 and self.skipped >= 16:  # not one sample trained on
+            raise MiburiError(f"{self.cfg.dataset}: the first {self.skipped} samples were all unusable, none trained "
+                              f"on (last: {getattr(self, 'last_bad', '?')}); nothing is exported")
         if self.skipped > max(100, 0.2 * seen):
             raise MiburiError(f"{self.cfg.dataset}: {self.skipped} of {seen} samples were unreadable; fix the data set")
         step = module.next_step

@@ -154,6 +154,9 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
         return _export_pause(out, last, cfg, val_set=val_set)
     if module.next_step < schedule.steps:
         raise MiburiError(f"training stopped at step {module.next_step} of {schedule.steps}; continue with --resume")
+    if monitor.prior_pairs + monitor.pairs == 0:
+        raise MiburiError(f"{cfg.dataset}: every sample was skipped ({monitor.skipped}), the model never trained; "
+                          "nothing is exported (see the warnings above)")
     epe = None
     if val_set is not None:  # the card's EPE: full precision, the whole validation set
         epe = validate(module.model, val_set, limit=cfg.val_limit, bf16=False)
