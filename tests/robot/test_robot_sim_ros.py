@@ -39,3 +39,25 @@ def test_dialogue_over_ros(ros_master):
         sink.close()
         sim.terminate()
         sim.wait(10)
+
+
+def test_duration_ends_robot_sim_without_a_master(tmp_path):
+    """`--duration` is a promise even when no ROS master ever answers (it used to wait forever)."""
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    import pytest
+
+    from miburi.live.ros1 import ros_missing
+
+    why = ros_missing() or (None if shutil.which("rosmaster") else "rosmaster not installed")
+    if why:
+        pytest.skip(f"ROS 1 not available: {why} (run tools/ros_venv.sh as root)")
+    env = {**__import__("os").environ, "ROS_MASTER_URI": "http://127.0.0.1:9", "ROS_HOME": str(tmp_path)}
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "miburi", "robot-sim", "--topic", "/miburi/command", "--duration", "1.5"],
+                          env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert time.monotonic() - t0 < 30 and "not reachable" in proc.stderr

@@ -31,12 +31,9 @@ def _lines(args):
         from miburi.robot.ros1_listen import Ros1Listener
 
         listener = Ros1Listener(args.topic, node=args.node)
-        t0 = time.monotonic()
+        deadline = None if args.duration is None else time.monotonic() + args.duration
         try:
-            for line in listener:
-                yield line
-                if args.duration is not None and time.monotonic() - t0 > args.duration:
-                    return
+            yield from listener.until(deadline)  # ends on time without a master or a publisher too
         finally:
             listener.close()
         return

@@ -8,6 +8,7 @@ from __future__ import annotations
 import queue
 import sys
 import threading
+import time
 from typing import Callable, Iterator
 
 from miburi.errors import MiburiError
@@ -55,7 +56,12 @@ class Ros1Listener:
                 self.lines.put(line.rstrip("\n"))
 
     def __iter__(self) -> Iterator[str]:
-        while not self._stop.is_set():
+        return self.until(None)
+
+    def until(self, deadline: float | None) -> Iterator[str]:
+        """Lines as they come, ending at `deadline` (time.monotonic()) even if none ever comes
+        (no master, nobody publishing)."""
+        while not self._stop.is_set() and (deadline is None or time.monotonic() < deadline):
             try:
                 yield self.lines.get(timeout=0.2)
             except queue.Empty:
