@@ -67,6 +67,14 @@ def test_missing_source_is_one_line_error(tmp_path):
         open_source(str(tmp_path / "nope.mp4"))
 
 
+def test_sources_that_cannot_exist_are_refused_not_retried():
+    for spec, msg in [("camera:abc", "needs a device index"), ("camera:-1", "needs a device index"),
+                      ("ros:bad topic", "not a ROS topic"), ("ros:camera", "not a ROS topic"), ("ros:/", "not a ROS topic")]:
+        with pytest.raises(MiburiError, match=msg):
+            open_source(spec)
+    open_source("ros:/camera/image_raw").close()  # a good name is accepted (and retried while absent)
+
+
 def test_fake_camera_gives_up_with_backoff():
     stats = Stats()
     stream = open_source("camera:97", timeout=0.3, max_reopens=3, stats=stats)

@@ -14,6 +14,7 @@ turns an opener into an iterator of :class:`Frame` with the guarantees a robot n
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -231,6 +232,8 @@ def open_source(
         from .src_ros import RosImageSession
 
         topic = spec[4:]
+        if not re.fullmatch(r"/[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*", topic):
+            raise MiburiError(f"source {spec!r}: not a ROS topic name (like ros:/camera/image_raw)")
         return FrameStream(lambda: RosImageSession(topic, timeout=timeout), name=spec, live=True, **kw)
     if spec.startswith("camera:") or spec.startswith("/dev/video") or "://" in spec:
         target = src_camera.parse_camera(spec)

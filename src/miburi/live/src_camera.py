@@ -23,8 +23,9 @@ def parse_camera(spec: str) -> int | str:
     target = spec[len("camera:"):] if spec.startswith("camera:") else spec
     if target.isdigit():
         return int(target)
-    if not target:
-        raise MiburiError(f"source {spec!r}: camera:N needs a device index, path or URL")
+    if not (target.startswith("/") or "://" in target):  # camera:abc, camera:-1: refused, not retried
+        raise MiburiError(f"source {spec!r}: camera:N needs a device index (camera:0), a device path "
+                          "(/dev/video2) or a URL")
     return target
 
 
