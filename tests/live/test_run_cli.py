@@ -78,3 +78,14 @@ def test_run_publishes_on_ros(setup, ros_master, tmp_path, capsys):
         assert first == json.loads(log.read_text())
     finally:
         sub.stop()
+
+
+def test_a_failing_sink_does_not_stop_the_others(setup, tmp_path, capsys):
+    clip, model = setup
+    log = tmp_path / "cmds.jsonl"
+    rc = main(["run", "--source", str(clip), "--model", str(model), "--sink", "jsonl:/dev/full",
+               "--sink", f"jsonl:{log}", "--stats"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert [json.loads(x)["gesture"] for x in log.read_text().splitlines()] == ["on-the-right"]
+    assert err.count("sink jsonl:/dev/full") == 1 and "sink_errors=1" in err

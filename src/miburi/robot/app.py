@@ -155,7 +155,7 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
                                    log=_log, stats=stats))
         sinks += list(extra_sinks)
         stream = open_source(args.source, realtime=args.realtime, timeout=args.timeout, fps=args.fps, stats=stats)
-        seq = [0]
+        seq, failed = [0], set()
         view = _views(args, recognizer, stats, stream, closers)
 
         def on_decision(d) -> None:
@@ -174,7 +174,7 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
             message = command_message(d, command, seq=seq[0], source=args.source)
             seq[0] += 1
             for sink in sinks:
-                sink.send(message)
+                _send(sink, message, stats, failed)
 
         pipeline = Pipeline(stream, flow, recognizer, spotter, stats=stats, on_decision=on_decision,
                             on_frame=view[1] if view else None, on_probs=_both(view[0].on_probs if view else None, on_probs),
@@ -191,10 +191,30 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
                 ticker.stop()
     finally:
         for thing in sinks + closers:
-            thing.close()
+            try:
+                thing.close()
+            except Exception as exc:  # noqa: BLE001 - one that cannot close must not keep the others open
+                _log(f"{getattr(thing, 'name', type(thing).__name__)}: {_why(exc)} on close")
     if args.stats:
         print(f"miburi: stats: {stats.format()}", file=sys.stderr)
     return 0
+
+
+def _why(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+
+
+def _send(sink, message: dict, stats, failed: set) -> None:
+    """One sink's failure (a full disk, a closed pipe, a dead robot) is reported once and
+    counted (`sink_errors`); every other sink still gets every command."""
+    try:
+        sink.send(message)
+    except Exception as exc:  # noqa: BLE001 - whatever a sink raises, the others go on
+        stats.count("sink_errors")
+        name = getattr(sink, "name", type(sink).__name__)
+        if name not in failed:
+            failed.add(name)
+            _log(f"sink {name}: {_why(exc)}; the other sinks keep receiving commands")
 
 
 def _both(a, b):
