@@ -1,25 +1,51 @@
-"""Atomic file writes: a reader (or a resumed job) never sees a half-written file."""
+"""Atomic file writes: a reader (or a resumed job) never sees a half-written file.
+
+Only a regular file is replaced (a temporary beside it, renamed over it). A symlink is followed,
+so its target is what gets written and the link stays; a device or FIFO (``--out /dev/stdout``,
+a pipe to another program) is written in place, never replaced by a regular file, which as root
+would turn /dev/full into a file on disk; a directory is refused.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Iterator
+
+from miburi.errors import MiburiError
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside `path`; it replaces `path` only if the block succeeds."""
+    """Yield a temporary path for `path`'s content; it becomes `path` only if the block succeeds."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # keep the suffix last: writers such as cv2.imwrite pick the format from it
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    if path.is_dir():
+        raise MiburiError(f"{path}: is a directory, not a file to write")
+    special = path.exists() and not path.is_file()
+    if special:  # keep the suffix last: writers such as cv2.imwrite pick the format from it
+        fd, name = tempfile.mkstemp(prefix=".miburi.", suffix=path.suffix)
+        os.close(fd)
+        tmp = Path(name)
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     try:
         yield tmp
-        with open(tmp, "rb+") as fh:  # flush to disk before the rename makes it visible
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        if special:
+            try:
+                with open(tmp, "rb") as src, open(path, "wb") as dst:
+                    shutil.copyfileobj(src, dst)
+            except OSError as exc:
+                raise MiburiError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        else:
+            with open(tmp, "rb+") as fh:  # flush to disk before the rename makes it visible
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()

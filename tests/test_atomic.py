@@ -1,0 +1,58 @@
+"""Atomic writes replace regular files only: links are followed, devices and FIFOs written in
+place (never turned into regular files), directories refused."""
+
+from __future__ import annotations
+
+import os
+import stat
+import threading
+
+import pytest
+
+from miburi.errors import MiburiError
+from miburi.utils.atomic import atomic_path, atomic_write_text
+
+
+def test_a_regular_file_is_replaced_whole_or_not_at_all(tmp_path):
+    f = tmp_path / "a.json"
+    f.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_path(f) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("killed")
+    assert f.read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+    atomic_write_text(f, "new")
+    assert f.read_text() == "new"
+
+
+def test_a_symlink_is_followed_and_stays_a_link(tmp_path):
+    target, link = tmp_path / "real.txt", tmp_path / "link.txt"
+    target.write_text("old")
+    link.symlink_to(target)
+    atomic_write_text(link, "new")
+    assert link.is_symlink() and target.read_text() == "new"
+
+
+def test_a_device_is_written_in_place_and_a_full_one_is_a_clear_error():
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+    with pytest.raises(MiburiError, match="/dev/full: cannot write"):
+        atomic_write_text("/dev/full", "x" * 10000)
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)  # still the device, not a file on disk
+    atomic_write_text("/dev/null", "gone")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_a_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo).read()))
+    reader.start()
+    atomic_write_text(fifo, "hello")
+    reader.join(10)
+    assert got == ["hello"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_a_directory_is_refused(tmp_path):
+    with pytest.raises(MiburiError, match="is a directory"):
+        atomic_write_text(tmp_path, "x")
