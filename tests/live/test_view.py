@@ -77,3 +77,24 @@ def test_show_and_save(tmp_path):
     assert json.loads(out.splitlines()[0])["gesture"] == "on-the-right"
     video = read_video(saved)
     assert video.shape[1:] == frame.shape and 50 <= len(video) <= 60
+
+
+def test_sigterm_finalises_the_recording_as_ctrl_c_does(tmp_path):
+    """systemd and roslaunch stop nodes with SIGTERM: what was recorded is a playable file, and
+    no hidden temp file is left beside it."""
+    import signal
+
+    clip = write_video(tmp_path / "right.mp4", render(RIGHT * 3))
+    model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    saved = tmp_path / "out" / "view.mp4"
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
+                             "--realtime", "--save", str(saved)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # start-up, then a second or two of the 12 s clip
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "interrupted" in err
+    video = read_video(saved)
+    assert 5 <= len(video) < 180  # what was seen up to the signal, not the whole clip
+    assert [p.name for p in saved.parent.iterdir()] == ["view.mp4"]

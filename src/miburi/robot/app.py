@@ -9,6 +9,8 @@ stderr and survived.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
 import threading
 from dataclasses import dataclass
@@ -182,7 +184,8 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
                                                   duration=args.duration))
         ticker = _Ticker(stats) if args.stats else None
         try:
-            pipeline.run()
+            with _sigterm_as_interrupt():
+                pipeline.run()
         except KeyboardInterrupt:
             pipeline.stop()
             _log("interrupted")
@@ -198,6 +201,24 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     if args.stats:
         print(f"miburi: stats: {stats.format()}", file=sys.stderr)
     return 0
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """systemd and roslaunch stop a node with SIGTERM: end the run as Ctrl-C does, so the sinks
+    are closed and a --save recording is finalised instead of left as a hidden temp file."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def _why(exc: BaseException) -> str:
