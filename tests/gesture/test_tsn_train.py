@@ -189,6 +189,13 @@ def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, 
     rc = main(["gesture", "eval", "--dataset", f"folder:{videos / 'train'}", "--checkpoint", str(out), "--quiet"])
     assert rc == 2 and "does not know" in capsys.readouterr().err
 
+    from miburi.gesture.tsn.modeldir import load_flow
+
+    card = json.loads((out / "card.json").read_text())
+    card["flow"]["weights"] = "../../elsewhere/flow.safetensors"  # a card may only name its own files
+    with pytest.raises(MiburiError, match="points outside the model folder"):
+        load_flow(out, card)
+
 
 def test_recognizer_predicts_from_frames(videos, tmp_path):
     from miburi.gesture.data.video import read_video

@@ -105,7 +105,10 @@ def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
     flow = card["flow"]
     pool = int(flow.get("pool") or 1)
     if flow.get("weights"):
-        return load_method(flow["method"], weights=str(d / flow["weights"]), pool=pool)
+        weights = (d / str(flow["weights"])).resolve()
+        if d.resolve() not in weights.parents:  # a card names its own files, never one elsewhere on the disk
+            raise MiburiError(f"{d / 'card.json'}: flow.weights {flow['weights']!r} points outside the model folder")
+        return load_method(flow["method"], weights=str(weights), pool=pool)
     check_deployable(d, card)  # never an untrained network in place of the trained one
     return load_method(flow["method"], pool=pool)
 
