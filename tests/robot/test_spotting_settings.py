@@ -39,6 +39,7 @@ def test_nonsense_is_refused():
 
 def test_numbers_that_cannot_be_are_refused_before_anything_starts():
     for kw, msg in [({"fps": float("nan")}, "--fps must be > 0"), ({"threads": 0}, "--threads must be >= 1"),
-                    ({"max_frames": -1}, "--max-frames must be >= 1"), ({"duration": 0.0}, "--duration must be > 0")]:
+                    ({"max_frames": -1}, "--max-frames must be >= 1"), ({"duration": 0.0}, "--duration must be > 0"),
+                    ({"show": -1}, "--show is a TCP port"), ({"show": 70000}, "--show is a TCP port")]:
         with pytest.raises(MiburiError, match=msg):
             _cfg(**kw)

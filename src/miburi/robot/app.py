@@ -65,6 +65,8 @@ class LiveConfig:
         for name in ("threads", "max_frames"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise MiburiError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.show is not None and not 0 <= self.show <= 65535:
+            raise MiburiError(f"--show is a TCP port (0-65535), got {self.show}")
         if self.duration is not None and not self.duration > 0:
             raise MiburiError(f"--duration must be > 0, got {self.duration}")
         if self.snippets is not None and self.snippets < 1:
