@@ -132,6 +132,29 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _check_outputs(args) -> None:
+    from pathlib import Path
+
+    import torch
+
+    try:
+        torch.device(args.device)
+    except (RuntimeError, ValueError):
+        raise MiburiError(f"--device {args.device!r}: not a torch device (cpu, cuda, cuda:1, ...)") from None
+    if args.confusion:
+        import matplotlib.figure
+
+        suffix = Path(args.confusion).suffix.lstrip(".").lower()
+        formats = set(matplotlib.figure.Figure().canvas.get_supported_filetypes())
+        if suffix not in formats:
+            raise MiburiError(f"--confusion {args.confusion}: an image name (.png, .svg, .pdf, ...), "
+                              f"got {'.' + suffix if suffix else 'no suffix'}")
+    for flag in ("json", "confusion"):
+        value = getattr(args, flag)
+        if value and Path(value).is_dir():
+            raise MiburiError(f"--{flag} {value}: is a directory, not a file to write")
+
+
 def cmd_eval(args) -> int:
     from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.gesture.train.evaluate import evaluate, open_journal, save_confusion_png
@@ -144,6 +167,7 @@ def cmd_eval(args) -> int:
         args.checkpoint = shipped_gesture_model()
         if args.checkpoint is None:
             raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
+    _check_outputs(args)  # before minutes of evaluation, not after them
     rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
                               precision=args.precision, with_flow=args.flow_cache is None)
     dataset = parse_gesture_spec(args.dataset).every(args.every).head(args.limit)
