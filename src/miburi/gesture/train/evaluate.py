@@ -96,9 +96,15 @@ def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
     stacks = read_flow_stacks(cache, eval_offsets(n, recognizer.snippets, length=recognizer.length),
                               length=recognizer.length, clip_id=it.clip_id)
     probs, sec = recognizer.predict_stacks(stacks)
+    return _scored(recognizer, it, label, probs, sec, 0.0)
+
+
+def _scored(recognizer: Recognizer, it, label: int, probs, sec: float, decode: float) -> dict:
+    """A video's journal line: its class probabilities and what they took."""
     pred = int(np.argmax(probs))
     return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
-            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": 0.0, "parts": dict(recognizer.last_timing)}
+            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": decode,
+            "parts": dict(recognizer.last_timing)}
 
 
 def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
@@ -117,9 +123,7 @@ def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
         return {"clip_id": it.clip_id, "path": str(it.path), "failed": str(exc)}
     decode = time.perf_counter() - t0
     probs, sec = recognizer.predict(frames)
-    pred = int(np.argmax(probs))
-    return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
-            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": decode, "parts": dict(recognizer.last_timing)}
+    return _scored(recognizer, it, label, probs, sec, decode)
 
 
 def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict]) -> dict:
