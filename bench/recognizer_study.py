@@ -43,6 +43,9 @@ SETS = {  # name -> (data set spec, cache suffix)
 CAMERA_SETS = {"cam640": ("miburi:data/miburi_v2_640_seed3:all", "data/cache_v2/dism320p2_r640_seed3"),
                "cam320": ("miburi:data/miburi_v2_320_seed3:all", "data/cache_v2/dism320p2_r320_seed3")}
 PRETRAIN = (f"miburi:{DATA}_seed100:all", "_s100")  # 40 more people (generator seed 100)
+# 48 more none clips of the protocol's 12 people (reps 5-8), kinds in turn: seed 0's 48 were drawn by chance
+# (6 scratches, 17 walks) and scratching the head is what the unseen people's none clips are mistaken for
+NEGATIVES = (f"miburi:{DATA}:train+miburi:{DATA}_negbal:all", "_plusnegbal")
 BASE = ["--backbone", "small", "--optimizer", "adam"]
 
 
@@ -50,7 +53,7 @@ BASE = ["--backbone", "small", "--optimizer", "adam"]
 class Run:
     change: str  # against the shipped model
     flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
-    data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only)
+    data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only) | negatives
     flow: str = "dis"  # dis (DIS-medium) | dis-fast | exact
     kind: str = "tsn"  # tsn | shipped | oracle
     base: str | None = None  # the run this one changes one lever of (its own paired test)
@@ -113,6 +116,10 @@ RUNS: dict[str, Run] = {
                         "(40 epochs, lr 3e-4)",
                         BASE + ["--epochs", "40", "--dropout", "0.2", "--segments", "7", "--length", "10", "--lr", "3e-4",
                                 "--init", "runs/recognizer/pretrain-40-l10"], base="length-10"),
+    "negatives-bal": Run("length-10 with 48 more none clips of the same 12 people, the four kinds in turn "
+                         "(data/miburi_v2_320_negbal: reps 5-8)",
+                         BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
+                         data="negatives", base="length-10"),
 }
 
 
@@ -131,10 +138,26 @@ def train(run: str, threads: int) -> None:
     out = model_dir(run)
     if r.kind != "tsn" or (out / "card.json").exists():
         return
-    spec, suffix = PRETRAIN if r.data == "pretrain" else SETS["train"]
+    spec, suffix = {"pretrain": PRETRAIN, "negatives": NEGATIVES}.get(r.data, SETS["train"])
+    if r.data == "negatives":
+        joint_cache(CACHES[r.flow], ["", "_negbal"], suffix)
     resume = ["--resume"] if (out / "train" / "last.ckpt").exists() else []
     sh([".venv/bin/miburi", "gesture", "train", "--dataset", spec, "--flow", f"cache:{CACHES[r.flow]}{suffix}", *r.flags,
         "--out", str(out), "--quiet", *resume], threads)
+
+
+def joint_cache(cache: str, parts: list[str], suffix: str) -> None:
+    """One cache over several sets (`--flow cache:DIR` reads one folder): links to each part's
+    finished clips; clip ids must not collide (the extra sets number their repetitions on)."""
+    out = ROOT / f"{cache}{suffix}"
+    for part in parts:
+        for done in sorted((ROOT / f"{cache}{part}").glob("*/*/.done")):
+            link = out / done.parent.parent.name / done.parent.name
+            if link.exists() and link.resolve() != done.parent.resolve():
+                raise SystemExit(f"{link}: clip id in two of {parts}")
+            link.parent.mkdir(parents=True, exist_ok=True)
+            if not link.exists():
+                link.symlink_to(done.parent.resolve())
 
 
 def evaluate(run: str, threads: int) -> dict:

@@ -29,8 +29,20 @@ TVL1_NOTE = {  # what the TV-L1 row's solver is, measured on this CPU (Zen 3) at
                  "EPE against the defaults' 2.79 (2026-12-17)"}
 FT = "-ft"  # suffix: the study's network fine-tuned on the training people's gesture motion, then a fixed-flow row
 LABEL.update({f"{n}{FT}": f"{LABEL[n]}, flow fine-tuned on gestures" for n in NETWORKS})
+V2 = "-k7l10"  # suffix: the recognizer shipped since session 11 (K=7 segments, 10 fields per snippet, dropout 0.2)
+V2_FLAGS = ["--segments", "7", "--length", "10", "--dropout", "0.2"]
+LABEL["exact"] = "TSN / exact flow (oracle)"  # the generator's own flow: the ceiling of TSN over flow, no method computes it
+V2_BASES = ("dis-medium", "dis-fast", "tvl1", "flownets", "exact")
+LABEL.update({f"{n}{V2}": f"{LABEL[n]}, K=7 x 10 fields" for n in V2_BASES})
+
+
+def reads_exact(row: str) -> bool:
+    """An oracle row: its flow is the generator's, read from caches, so it has no runtime to report."""
+    return row.removesuffix(V2) == "exact"
+
+
 DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
-                f"flownext32{BNI}", f"flownext32{FT}"]
+                f"flownext32{BNI}", f"flownext32{FT}", *(f"{n}{V2}" for n in V2_BASES)]
 ALPHA = 0.05  # a finding holds (or is reversed) only beyond what chance would give this often
 
 

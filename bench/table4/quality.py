@@ -6,7 +6,7 @@ import datetime as dt
 import json
 from pathlib import Path
 
-from .catalog import BNI, E2E, FT, NETWORKS, REPO
+from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2
 from .records import add_to_record, this_machine
 from .run import miburi, study_weights
 
@@ -34,7 +34,12 @@ def flow_quality(row: str, a, runs: Path) -> dict | None:
     """EPE of the row's flow against the generator's exact flow on the unseen people's clips (every
     10th frame pair at the videos' 320x240), over the frame and over the gesturing person: the
     paper's thesis, better flow -> better gestures, checked across every row, not one pair."""
-    row = row.removesuffix(BNI)  # a BN-Inception row reads its fixed-flow row's flow
+    row = row.removesuffix(BNI).removesuffix(V2)  # these rows read their fixed-flow row's flow
+    if row == "exact":
+        return None  # the reference itself
+    kept = REPO / a.records / f"{row}.json"
+    if kept.exists() and "flow_epe" in (rec := json.loads(kept.read_text())):
+        return rec["flow_epe"]  # measured with that row (TV-L1's takes ~30 min)
     args = flow_eval_args(row, a, runs)
     if args is None:
         return None

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from miburi.gesture import compare
 
-from .catalog import BNI, E2E, FT, NETWORKS, REPO
+from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2, V2_FLAGS, reads_exact
 
 
 def miburi(*args: str, log: Path) -> None:
@@ -67,6 +67,8 @@ def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
     """extract-flow arguments of a TSN row, or None when its flow network is not trained yet."""
     if row == "tvl1":
         return ["--flow", a.tvl1, "--size", a.tvl1_size]
+    if row == "exact":  # the generator's flow, read from its ground truth at the same size and pooling
+        return ["--flow", "exact", "--size", a.size, "--pool", str(a.pool)]
     if row.endswith(FT):
         weights = gesture_flow(row[: -len(FT)], a, runs)
         if weights is None:
@@ -109,6 +111,8 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
     if row.endswith(E2E):
         return e2e_row(row, a, runs)
     flow, backbone, epochs = row, ["--backbone", "small"], a.epochs
+    if row.endswith(V2):  # the same flow cache as its fixed-flow row, the new recognizer's recipe
+        flow, backbone = row[: -len(V2)], [*backbone, *V2_FLAGS]
     if row.endswith(BNI):  # same flow cache and recipe, the paper's backbone at the small one's 112 px crops
         flow, backbone, epochs = row[: -len(BNI)], ["--backbone", "bninception", "--input-size", "112"], a.bni_epochs
     fa = flow_args(flow, a, runs)
@@ -116,19 +120,26 @@ def tsn_row(row: str, a, runs: Path) -> dict | None:
         return None
     cache, model = runs / "cache" / flow, runs / "tsn" / row
     t0 = time.time()
-    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{a.data}:all", *fa, "--format", "npy", "--out", str(cache),
-               *(["--threads", str(a.threads)] if a.threads else []), "--quiet"]
-    shards = [[*extract, "--shard", f"{k}/{a.workers}"] for k in range(a.workers)] if a.workers > 1 else [extract]
-    miburi_side_by_side(shards, log=runs / f"{row}.log")
+    extract_cache(a.data, fa, cache, a, log=runs / f"{row}.log")
     weights = fa[fa.index("--weights") + 1] if "--weights" in fa else None
     if not (model / "card.json").exists():  # a killed run continues from its checkpoint
         resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
         miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", f"cache:{cache}",
                *(["--flow-weights", weights] if weights else []), *backbone, "--optimizer", "adam", "--epochs", str(epochs),
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")
+    if reads_exact(row):  # no method computes it from frames: the unseen people are scored on a cache too
+        extract_cache(a.unseen, fa, runs / "cache" / "exact-unseen", a, log=runs / f"{row}.log")
     scores = evaluate(model, a, runs, row)  # before build_s: the evaluations are part of the build
     return {"row": row, "model": str(model), "backbone": backbone[1], "epochs": epochs, "build_s": time.time() - t0,
             **({"flow_method": fa[1]} if flow == "tvl1" else {}), **trained(model), **scores}
+
+
+def extract_cache(data: str, fa: list[str], cache: Path, a, *, log: Path) -> None:
+    """A set's flow cache (in shards side by side with --workers); finished clips are skipped."""
+    extract = ["gesture", "extract-flow", "--dataset", f"miburi:{data}:all", *fa, "--format", "npy", "--out", str(cache),
+               *(["--threads", str(a.threads)] if a.threads else []), "--quiet"]
+    shards = [[*extract, "--shard", f"{k}/{a.workers}"] for k in range(a.workers)] if a.workers > 1 else [extract]
+    miburi_side_by_side(shards, log=log)
 
 
 def trained(model: Path) -> dict:
@@ -140,11 +151,14 @@ def trained(model: Path) -> dict:
 
 
 def evaluate(model: Path, a, runs: Path, row: str) -> dict:
-    """Both test sets (side by side with --workers 2); each evaluation is cached by its JSON."""
+    """Both test sets (side by side with --workers 2); each evaluation is cached by its JSON. An
+    oracle row reads its flow from caches (the time is then the TSN's alone); others compute it."""
     sets = {"test": f"miburi:{a.data}:test", "unseen": f"miburi:{a.unseen}:all"}
     res = {name: runs / "eval" / f"{row}.{name}" for name in sets}
+    caches = {"test": runs / "cache" / "exact", "unseen": runs / "cache" / "exact-unseen"} if reads_exact(row) else None
+    cached = lambda name: ["--flow-cache", str(caches[name])] if caches else []  # noqa: E731
     todo = [["gesture", "eval", "--dataset", spec, "--checkpoint", str(model), "--json", f"{res[name]}.json",
-             "--confusion", f"{res[name]}.png", "--quiet"]
+             "--confusion", f"{res[name]}.png", *cached(name), "--quiet"]
             for name, spec in sets.items() if not Path(f"{res[name]}.json").exists()]
     for k in range(0, len(todo), a.workers):
         miburi_side_by_side(todo[k: k + a.workers], log=runs / f"{row}.log")

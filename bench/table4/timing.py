@@ -8,7 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
-from .catalog import REPO
+from .catalog import REPO, reads_exact
 from .records import add_to_record, this_machine
 from .run import evaluate, miburi
 
@@ -28,7 +28,7 @@ def retime(rows: list[dict], a, runs: Path, records: Path) -> list[dict]:
     spec = f"miburi:{a.unseen}:all"
     for r in rows:
         model, t = model_of(r), r.get("retimed") or {}
-        if model is None or (t.get("date"), t.get("machine")) == (stamp["date"], stamp["machine"]):
+        if model is None or reads_exact(r["row"]) or (t.get("date"), t.get("machine")) == (stamp["date"], stamp["machine"]):
             out.append(r)  # no model here, or timed in this sitting already (a killed retime resumes)
             continue
         js = runs / "retime" / f"{r['row']}.json"
@@ -60,6 +60,8 @@ def sitting(rows: list[dict]) -> tuple[str, str] | None:
 def seconds(r: dict, common: tuple[str, str] | None) -> tuple[float | None, bool]:
     """(the table's seconds per video, whether from the common sitting): rows it did not reach
     (no model on that machine) keep their own run's timing."""
+    if reads_exact(r["row"]):
+        return None, True  # flow read from the generator's ground truth: no runtime of a method
     t = r.get("retimed")
     if common and t and (t["date"], t["machine"]) == common:
         return t["seconds_per_video"], True

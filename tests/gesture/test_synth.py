@@ -149,3 +149,34 @@ def test_export_flow_cli(root, tmp_path, capsys):
                  "--frame", "1", "--out", str(flo)]) == 2
     err = capsys.readouterr().err
     assert "out of range" in err and "wave" in err
+
+
+def test_negatives_only_set_of_the_same_people_with_kinds_in_turn(tmp_path, capsys):
+    """`--reps 0 --first-rep 5 --negative-kinds`: more none clips of the same people under new ids,
+    every user performing each listed kind once; the same rng stream, so a kind forced to what the
+    seed drew gives the very clip a set drawn by chance has."""
+    import json
+
+    from miburi.gesture.synth.dataset import GenOptions, plan
+    from miburi.gesture.synth.motion import perform
+
+    base = ["--users", "2", "--size", "64x48", "--fps", "10", "--quiet", "--workers", "1", "--seed", "3"]
+    out = tmp_path / "neg"
+    assert main(["data", "gestures", "--out", str(out), *base, "--reps", "0", "--first-rep", "5",
+                 "--negatives", "4", "--negative-kinds", "scratch,walk"]) == 0
+    rows = read_annotations(out)
+    assert sorted((r.gesture, r.user, r.repetition) for r in rows) == [("none", u, r) for u in (1, 2) for r in (5, 6)]
+    kinds = {}
+    for r in rows:
+        with np.load(out / "gt" / "none" / f"u{r.user:02d}_r{r.repetition}.npz") as z:
+            kinds[r.user, r.repetition] = json.loads(bytes(z["meta"]).decode())["negative"]
+    assert kinds == {(1, 5): "scratch", (2, 5): "walk", (1, 6): "walk", (2, 6): "scratch"}
+    assert (out / "testlist.txt").read_text() == ""  # reps 5+ are training repetitions
+    assert "negative_kinds" in json.loads((out / "generator.json").read_text())
+    drawn = perform(plan(GenOptions(out="x", users=1, reps=0, negatives=1, seed=3))[0])
+    forced = perform(plan(GenOptions(out="x", users=1, reps=0, negatives=1, seed=3, negative_kinds=(drawn.negative,)))[0])
+    assert drawn.tracks and np.array_equal(drawn.times, forced.times) and all(np.array_equal(drawn.tracks[k], forced.tracks[k]) for k in drawn.tracks)
+    assert main(["data", "gestures", "--out", str(tmp_path / "bad"), *base, "--negatives", "1", "--negative-kinds", "dance"]) == 2
+    assert "dance" in capsys.readouterr().err
+    assert main(["data", "gestures", "--out", str(tmp_path / "none"), *base, "--reps", "0"]) == 2
+    assert "--negatives" in capsys.readouterr().err

@@ -16,11 +16,16 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("--out", required=True, help="output root (MIBURI layout, reads as miburi:DIR)")
     p.add_argument("--users", type=_int_at_least(1), default=15, help="number of users (default 15)")
-    p.add_argument("--reps", type=_int_at_least(1), default=4, help="repetitions per user (default 4; 4 = test)")
+    p.add_argument("--reps", type=_int_at_least(0), default=4,
+                   help="repetitions per user (default 4; 4 = test); 0 with --negatives: none clips only")
+    p.add_argument("--first-rep", type=_int_at_least(1), default=1,
+                   help="number repetitions from here (default 1): more clips of the same people under new ids")
     p.add_argument("--size", type=size_wh(min_side=32, even=True), default=(640, 480), help="WxH (default 640x480)")
     p.add_argument("--fps", type=number_in(1, 240), default=30.0, help="frame rate (default 30)")
     p.add_argument("--seed", type=int, default=0, help="a new seed gives new, unseen users")
     p.add_argument("--negatives", type=_int_at_least(0), default=0, help="number of `none` clips (default 0)")
+    p.add_argument("--negative-kinds", metavar="K,K",
+                   help="none clips take these kinds in turn (still, walk, scratch, distractor; default: each drawn by chance)")
     p.add_argument("--workers", type=_int_at_least(1), default=None, help="processes (default: usable cores)")
     p.add_argument("--clean", action="store_true",
                    help="no camera shake, lighting change, blur, noise or random distractors")
@@ -39,14 +44,20 @@ def register(sub) -> None:
 
 
 def cmd_gestures(args) -> int:
+    from miburi.errors import MiburiError
     from miburi.gesture.layout import GESTURES
     from miburi.gesture.synth.dataset import GenOptions, generate
 
     gestures = tuple(g.strip() for g in args.gestures.split(",") if g.strip()) if args.gestures else GESTURES
+    kinds = tuple(k.strip() for k in args.negative_kinds.split(",") if k.strip()) if args.negative_kinds else None
+    if args.reps == 0 and args.negatives == 0:
+        raise MiburiError("--reps 0 makes no gesture clips: give --negatives N for a set of none clips")
+    if kinds is not None and not kinds:
+        raise MiburiError("--negative-kinds is empty")
     workers = args.workers or usable_cores()
     opts = GenOptions(out=args.out, users=args.users, reps=args.reps, size=args.size, fps=args.fps,
                       seed=args.seed, negatives=args.negatives, workers=workers, clean=args.clean,
-                      gestures=gestures)
+                      gestures=gestures, first_rep=args.first_rep, negative_kinds=kinds)
     summary = generate(opts, progress=not args.quiet)
     if args.json:
         print(json.dumps(summary))

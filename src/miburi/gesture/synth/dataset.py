@@ -17,6 +17,7 @@ from tqdm import tqdm
 from miburi.errors import MiburiError
 from miburi.gesture.layout import GESTURES, NEGATIVE, Annotation, check_gesture, video_path, write_annotations, write_tsn_lists
 from miburi.gesture.synth.clip import VERSION, ClipScene, ClipSpec
+from miburi.gesture.synth.gestures import NEGATIVE_KINDS
 from miburi.gesture.synth.gt import gt_path, save_gt
 from miburi.gesture.synth.video import VideoWriter, pick_codec
 from miburi.utils.atomic import atomic_path, atomic_write_text
@@ -36,22 +37,35 @@ class GenOptions:
     workers: int = 2
     clean: bool = False
     gestures: tuple[str, ...] = GESTURES
+    first_rep: int = 1  # repetitions are numbered from here: more clips of the same people, new ids
+    negative_kinds: tuple[str, ...] | None = None  # None: each `none` clip's kind drawn by chance
 
     def fingerprint(self) -> dict:
         """What changes a clip's content; counts may grow between runs, these may not."""
+        kinds = {"negative_kinds": list(self.negative_kinds)} if self.negative_kinds else {}  # older sets have none
         return {"version": VERSION, "seed": self.seed, "size": list(self.size), "fps": self.fps,
-                "clean": self.clean, "codec": pick_codec()}
+                "clean": self.clean, "codec": pick_codec(), **kinds}
 
 
 def plan(opts: GenOptions) -> list[ClipSpec]:
     """Every clip: users x reps x gestures, then `negatives` `none` clips spread over the users
-    (clip i -> user i % users + 1, repetition i // users + 1)."""
+    (clip i -> user i % users + 1, repetition i // users + first_rep). With `negative_kinds` the
+    kinds take turns, shifted by one each round so every user performs each of them: a set drawn
+    by chance can miss one (seed 0's 48 have 6 scratches and 17 walks)."""
     for g in opts.gestures:
         check_gesture(g, where="--gestures")
+    for k in opts.negative_kinds or ():
+        if k not in NEGATIVE_KINDS:
+            raise MiburiError(f"unknown kind of none clip {k!r} in --negative-kinds; expected one of {', '.join(NEGATIVE_KINDS)}")
+    if opts.first_rep < 1:
+        raise MiburiError(f"--first-rep must be >= 1, got {opts.first_rep}")
     common = dict(seed=opts.seed, size=opts.size, fps=opts.fps, clean=opts.clean)
+    r0, kinds = opts.first_rep, opts.negative_kinds
     specs = [ClipSpec(g, u, r, **common) for g in opts.gestures
-             for u in range(1, opts.users + 1) for r in range(1, opts.reps + 1)]
-    specs += [ClipSpec(NEGATIVE, i % opts.users + 1, i // opts.users + 1, **common) for i in range(opts.negatives)]
+             for u in range(1, opts.users + 1) for r in range(r0, r0 + opts.reps)]
+    specs += [ClipSpec(NEGATIVE, i % opts.users + 1, r0 + i // opts.users, **common,
+                       negative=kinds[(i + i // opts.users) % len(kinds)] if kinds else None)
+              for i in range(opts.negatives)]
     return specs
 
 
