@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from live_clips import CLASSES, DOWN, FLOW_SIZE, RIGHT, STILL, HorizontalMotion, render, write_video
 
+from miburi.errors import MiburiError
 from miburi.flow.methods import load_method
 from miburi.live.decisions import DecisionConfig, Spotter
 from miburi.live.pipeline import Pipeline, motion_energy
@@ -97,3 +98,28 @@ def test_motion_energy_scale():
     assert motion_energy(flow, 1 / 15) == pytest.approx(2.0 * 160 / 64 * 15)
     assert motion_energy(np.zeros_like(flow), 1 / 15) == 0.0
     assert motion_energy(flow + 1.5, 1 / 15) == pytest.approx(2.0 * 160 / 64 * 15)  # the camera pans
+
+
+def test_a_torch_export_window_model_is_refused_unopened(tmp_path):
+    """Issue 20 item 1: model.pt2 unpickles on load, so a folder holding one could run code from
+    it; it is refused before anything in it is read (a pickle that would write a file proves it)."""
+    import json
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(tmp_path / "ran"), "w"))
+
+    d = tmp_path / "old"
+    d.mkdir()
+    (d / "model.pt2").write_bytes(pickle.dumps(Payload()))
+    for fmt in ("miburi-window/1", "miburi-window/2"):
+        (d / "recognizer.json").write_text(json.dumps({"format": fmt, "classes": list(CLASSES), "flow_size": [64, 48],
+                                                        "length": 5, "snippets": 5}))
+        with pytest.raises(MiburiError, match="unpickles"):
+            load_recognizer(d)
+    assert not (tmp_path / "ran").exists()
+    (d / "model.pt2").unlink()
+    (d / "model.onnx").write_bytes(b"not a graph")
+    with pytest.raises(MiburiError, match="model.onnx: not a loadable ONNX model"):
+        load_recognizer(d)

@@ -5,7 +5,11 @@ frames: ``predict(flows (T,2,h,w) float32 px) -> probs (C,)`` plus `classes`, `f
 (W,H) and, optionally, the `flow` method it was trained on. `SnippetRecognizer` implements it
 TSN-style (evenly spaced snippets of `length` fields stacked x1,y1,x2,y2..., per-snippet scores
 averaged), around any scoring network; `load_recognizer(DIR)` reads either a TSN model folder
-(`card.json`, miburi.gesture.tsn) or an exported window model (`recognizer.json` + `model.pt2`).
+(`card.json`, miburi.gesture.tsn) or an exported window model (`recognizer.json` + `model.onnx`).
+
+A window model is an ONNX graph run by onnxruntime: loading it runs no code from the folder. The
+earlier torch.export archives (`model.pt2`) unpickle on load, so a crafted folder could run
+anything before an error; they are refused, never opened.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ import torch
 
 from miburi.errors import MiburiError
 
-WINDOW_FORMAT = "miburi-window/1"
-WINDOW_CARD, WINDOW_MODEL = "recognizer.json", "model.pt2"
+WINDOW_FORMAT = "miburi-window/2"
+WINDOW_CARD, WINDOW_MODEL = "recognizer.json", "model.onnx"
+PICKLED = ("miburi-window/1", "model.pt2")  # the torch.export format: refused
 
 
 class WindowRecognizer(Protocol):
@@ -86,21 +91,45 @@ class SnippetRecognizer:
 def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequence[str],
                       flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
                       flow_method: str | None = None, flow_weights: str | None = None) -> Path:
-    """Export `net` ((snippets, 2L, H, W) px -> (snippets, C) logits) with torch.export, so any
-    scoring network — not only the project's TSN — can be deployed without its Python class."""
+    """Export `net` ((snippets, 2L, H, W) px -> (snippets, C) logits) as ONNX, so any scoring
+    network — not only the project's TSN — can be deployed without its Python class, and a
+    robot loads it without trusting the folder (onnxruntime runs operators, not code)."""
+    from miburi.flow.onnx_export import OPSET, _quiet, _require
     from miburi.utils.atomic import atomic_path, atomic_write_text
 
+    _require()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     w, h = flow_size
     example = torch.zeros(snippets, 2 * length, h, w)
-    program = torch.export.export(net.eval(), (example,))
+    with _quiet(), torch.no_grad():
+        program = torch.onnx.export(net.eval(), (example,), None, input_names=["flows"], output_names=["logits"],
+                                    opset_version=OPSET, dynamo=True, external_data=False, verbose=False)
     with atomic_path(out / WINDOW_MODEL) as tmp:
-        torch.export.save(program, str(tmp))
+        tmp.write_bytes(program.model_proto.SerializeToString())
     card = {"format": WINDOW_FORMAT, "classes": list(classes), "flow_size": [w, h], "length": length,
             "snippets": snippets, "flow": {"method": flow_method, "weights": flow_weights}}
     atomic_write_text(out / WINDOW_CARD, json.dumps(card, indent=2) + "\n")
     return out
+
+
+def _onnx_scorer(path: Path, snippets: int) -> Callable[[torch.Tensor], torch.Tensor]:
+    from miburi.flow.onnx_export import session as onnx_session
+
+    try:
+        session = onnx_session(path)
+    except MiburiError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
+        raise MiburiError(f"{path}: not a loadable ONNX model ({type(exc).__name__})") from None
+    name = session.get_inputs()[0].name
+
+    def score(x: torch.Tensor) -> torch.Tensor:
+        if x.shape[0] != snippets:  # the graph's shapes are static
+            raise MiburiError(f"{path}: exported for {snippets} snippets, given {x.shape[0]}")
+        return torch.from_numpy(session.run(None, {name: x.numpy().astype(np.float32, copy=False)})[0])
+
+    return score
 
 
 def _load_window(path: Path) -> SnippetRecognizer:
@@ -112,18 +141,18 @@ def _load_window(path: Path) -> SnippetRecognizer:
         length, snippets = int(card["length"]), int(card["snippets"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise MiburiError(f"{path / WINDOW_CARD}: not a window-recogniser card ({exc})") from None
+    if card.get("format") == PICKLED[0] or (path / PICKLED[1]).exists():
+        raise MiburiError(f"{path}: a torch.export window model ({PICKLED[1]}), which unpickles when loaded and so "
+                          f"could run code from the folder; not loaded. Export it again (save_window_model writes ONNX)")
     if card.get("format") != WINDOW_FORMAT:
         raise MiburiError(f"{path / WINDOW_CARD}: format {card.get('format')!r}, expected {WINDOW_FORMAT!r}")
-    try:
-        net = torch.export.load(str(path / WINDOW_MODEL)).module()
-    except Exception as exc:  # noqa: BLE001 - torch raises many types for a bad archive
-        raise MiburiError(f"{path / WINDOW_MODEL}: cannot load exported model ({type(exc).__name__})") from None
+    score = _onnx_scorer(path / WINDOW_MODEL, snippets)
     flow_card = card.get("flow") or {}
     flow = None
     if flow_card.get("method"):
         weights = flow_card.get("weights")
         flow = load_method(flow_card["method"], weights=str(path / weights) if weights else None)
-    return SnippetRecognizer(net, classes, flow_size=(int(w), int(h)), length=length, snippets=snippets, flow=flow)
+    return SnippetRecognizer(score, classes, flow_size=(int(w), int(h)), length=length, snippets=snippets, flow=flow)
 
 
 def load_recognizer(path: str | Path, **tsn_kw) -> SnippetRecognizer:
