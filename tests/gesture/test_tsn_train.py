@@ -104,6 +104,32 @@ def test_training_on_cached_flow_beats_chance_and_resumes(cached, tmp_path):
     assert (out / "model.safetensors").stat().st_size + (out / "card.json").stat().st_size < 20e6
 
 
+def test_a_paused_and_resumed_run_is_bit_identical_to_an_uninterrupted_one(cached, tmp_path):
+    """Issue 20 item 5: data, augmentation and dropout are keyed by the step, so pausing (or a
+    kill) and --resume give the uninterrupted run's weights, and each step is logged once. The
+    log of a kill after the checkpoint (steps 11-14 written, checkpoint at 10) is cut back too."""
+    from safetensors.torch import load_file
+
+    kw = dict(steps=20, log_every=2, ckpt_every=10, dropout=0.5)
+    full = tmp_path / "full"
+    train(_cfg(cached, full, **kw))
+    paused = tmp_path / "paused"
+    card = train(_cfg(cached, paused, **kw), stop_at=10)
+    assert card["steps"] == 10
+    log = paused / "train" / "log.jsonl"
+    with open(log, "a") as fh:  # what a kill at step 14 leaves: lines past the checkpoint, the last one cut
+        fh.write('{"step": 12, "loss": 9.0}\n{"step": 14, "loss": 9.0}\n{"step": 1')
+    train(_cfg(cached, paused, **kw), resume=True, explicit=set())
+    a, b = load_file(full / "model.safetensors"), load_file(paused / "model.safetensors")
+    assert a.keys() == b.keys() and len(a) > 0
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    steps = [json.loads(line)["step"] for line in log.read_text().splitlines()]
+    assert steps == list(range(2, 21, 2))
+    full_log = (full / "train" / "log.jsonl").read_text().splitlines()
+    assert [json.loads(x)["loss"] for x in full_log] == [json.loads(x)["loss"] for x in log.read_text().splitlines()]
+
+
 def test_init_starts_from_a_trained_model_and_checks_its_classes(cached, tmp_path):
     first = tmp_path / "first"
     train(_cfg(cached, first, steps=10))

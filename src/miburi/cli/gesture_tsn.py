@@ -82,7 +82,11 @@ def register(sub) -> None:
     for flag, dest, kw in _TRAIN_FLAGS:
         p.add_argument(flag, dest=dest, default=None, **kw)
     p.add_argument("--out", required=True, metavar="DIR", help="model folder")
-    p.add_argument("--resume", action="store_true", help="continue DIR/train/last.ckpt with the same data order")
+    p.add_argument("--resume", action="store_true",
+                   help="continue DIR/train/last.ckpt: the same data, augmentation and dropout draws, so the weights "
+                        "are those of an uninterrupted run")
+    p.add_argument("--stop-at", type=_positive_int, metavar="STEP",
+                   help="pause after this step (checkpointed and exported; --resume finishes the same schedule)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
@@ -123,7 +127,7 @@ def cmd_train(args) -> int:
 
         values["workers"] = default_workers()
     cfg = TSNTrainConfig(out=args.out, progress=not args.quiet, **values)
-    card = train(cfg, resume=args.resume, explicit=explicit)
+    card = train(cfg, resume=args.resume, explicit=explicit, stop_at=args.stop_at)
     if card:
         acc = card.get("train_accuracy")
         acc_text = f", last train accuracy {100 * acc:.1f}%" if acc is not None else ""

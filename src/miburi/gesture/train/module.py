@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import lightning as L
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -131,6 +132,9 @@ class TSNTrainModule(L.LightningModule):
         for group in opts[0].param_groups:
             group["lr"] = lr * group.get("lr_mult", 1.0)
         x, labels, epe = self._inputs(batch)
+        # dropout draws from torch's global generator: keyed by the step, as the data is, so a
+        # resumed run draws what the uninterrupted one would have (the generator is not checkpointed)
+        torch.manual_seed(int(np.random.SeedSequence([self.cfg.seed, step, 3]).generate_state(1)[0]))
         logits = self.tsn(x)
         loss = F.cross_entropy(logits.float(), labels)
         if epe is not None:

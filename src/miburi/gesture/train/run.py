@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 import warnings
 from pathlib import Path
@@ -16,12 +17,13 @@ from miburi.flow.train.checkpoint import clean_stale_temps
 from miburi.flow.train.config import accelerator, resolve_precision
 from miburi.flow.train.run import _quiet_lightning
 from miburi.gesture.tsn.model import TSN
+from miburi.utils.atomic import atomic_write_text
 
 from .config import FIXED_ON_RESUME, TSNTrainConfig
 from .data import CachedClips, ClipDataModule, FrameClips, check_labels, gesture_spans, scan_cache
 from .export import export_model, flow_record
 from .module import NonFiniteLoss, TSNTrainModule
-from .monitor import LAST, TSNMonitor, load_checkpoint
+from .monitor import LAST, LOG, TSNMonitor, load_checkpoint
 
 RUN_DIR = "train"
 
@@ -103,8 +105,29 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
     tsn.load_state_dict(state)
 
 
-def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | None = None) -> dict:
-    """Train (or continue) a run in DIR/train/ and export DIR; returns the model card."""
+def _drop_redone_lines(log: Path, step: int) -> None:
+    """A run killed after its checkpoint logged steps it will now redo: their lines go, so the
+    log reads as one uninterrupted run."""
+    if not log.exists():
+        return
+    keep = []
+    for line in log.read_text(encoding="utf-8").splitlines():
+        try:
+            if int(json.loads(line)["step"]) <= step:
+                keep.append(line)
+        except (ValueError, KeyError, TypeError):
+            continue  # a line cut by the kill
+    atomic_write_text(log, "".join(f"{line}\n" for line in keep))
+
+
+def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | None = None,
+          stop_at: int | None = None) -> dict:
+    """Train (or continue) a run in DIR/train/ and export DIR; returns the model card.
+
+    `stop_at`: pause after this step (checkpointed and exported, the schedule unchanged), so a
+    later `--resume` finishes exactly the run an uninterrupted one would have been."""
+    if stop_at is not None and stop_at < 1:
+        raise MiburiError(f"--stop-at must be at least 1, got {stop_at}")
     from miburi.flow.weights import load_state
     from miburi.gesture.data.spec import parse_gesture_spec
 
@@ -128,6 +151,9 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
     clips, flow_net, flow, flow_card = _flow_setup(cfg, dataset)
     total = cfg.total_steps(len(clips))
     start = int(ckpt["step"]) if ckpt else 0
+    stop = min(stop_at, total) if stop_at else total
+    if ckpt:
+        _drop_redone_lines(run_dir / LOG, start)
     accel = accelerator()
     precision = resolve_precision(cfg.precision, accelerator=accel)
     cfg.extra = {**cfg.extra, "precision": precision}
@@ -147,14 +173,15 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
     module = TSNTrainModule(cfg, tsn, flow_net=flow_net, total_steps=total, classes=dataset.classes)
     if ckpt:
         module.optimizer_states, module.next_step = ckpt["optimizers"], start
-    if start < total:
-        data = ClipDataModule(clips, batch=cfg.batch, seed=cfg.seed, start=start, stop=total, workers=cfg.workers)
-        monitor = TSNMonitor(run_dir, cfg_dict=cfg.as_dict(), classes=dataset.classes, stop=total,
+    if start < stop:
+        data = ClipDataModule(clips, batch=cfg.batch, seed=cfg.seed, start=start, stop=stop, workers=cfg.workers)
+        monitor = TSNMonitor(run_dir, cfg_dict=cfg.as_dict(), classes=dataset.classes, stop=stop,
                              log_every=cfg.log_every, ckpt_every=cfg.ckpt_every, prior=ckpt or {})
         print(f"{'resuming' if ckpt else 'training'} TSN/{cfg.backbone} ({count_params(tsn) / 1e6:.2f}M params, "
               f"K={cfg.segments}, {cfg.input_size}px) on {cfg.dataset} ({len(clips)} videos, "
               f"{len(dataset.classes)} classes), flow {flow['method']} "
-              f"{'end-to-end' if cfg.end_to_end else '(fixed)'}: steps {start}..{total}, batch {cfg.batch}, "
+              f"{'end-to-end' if cfg.end_to_end else '(fixed)'}: steps {start}..{stop}"
+              f"{f' (of {total})' if stop < total else ''}, batch {cfg.batch}, "
               f"{cfg.optimizer} lr {cfg.lr:g}, {precision}, {accel}, out {out}", file=sys.stderr)
         _quiet_lightning()
         warnings.filterwarnings("ignore", message=r".*module\(s\) in eval mode.*")  # ours, on purpose
@@ -169,8 +196,10 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
                               "try a lower --lr") from None
         if not trainer.is_global_zero:
             return {}
-        if module.next_step < total:
+        if module.next_step < stop:
             raise MiburiError(f"training stopped at step {module.next_step} of {total}; continue with --resume")
+        if stop < total:
+            print(f"{out}: paused at step {stop} of {total} (exported); --resume finishes the run", file=sys.stderr)
     else:
         print(f"{out}: already trained for {start} steps; re-exporting", file=sys.stderr)
     return export_model(out, cfg=cfg, ckpt=load_checkpoint(last), classes=dataset.classes, flow=flow,
