@@ -407,3 +407,33 @@ def test_an_average_consensus_model_starts_an_order_consensus_run_as_the_same_fu
         assert torch.allclose(b.fc.bias.reshape(3, 3)[k], a.fc.bias, atol=1e-6)
     with pytest.raises(MiburiError, match="consensus"):  # the other way has no one classifier to start from
         train(_cfg(cached, tmp_path / "back", steps=1, init=str(out)))
+
+
+def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, capsys):
+    """`gesture familiar` writes the folder's familiarity; the model then carries it (eval counts
+    the clips it would reject) and live spotting reads it (SnippetRecognizer.from_tsn)."""
+    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.live.recognizer import SnippetRecognizer
+
+    out = tmp_path / "model"
+    train(_cfg(cached, out, steps=20))
+    spec, cache = f"folder:{cached / 'videos'}", str(cached / "cache")
+    assert main(["gesture", "familiar", "--model", str(out), "--fit", spec, "--fit-cache", cache, "--calibrate", spec,
+                 "--calibrate-cache", cache, "--margin", "1.5", "--snippets", "3", "--quiet"]) == 0
+    entry = read_card(out)["familiarity"]
+    assert entry["margin"] == 1.5 and entry["threshold"] == pytest.approx(1.5 * entry["distances"]["calibration"]["max"], rel=1e-3)
+    rec = Recognizer.from_dir(out, with_flow=False, snippets=3)
+    assert rec.familiarity is not None and rec.familiarity.threshold == pytest.approx(entry["threshold"], rel=1e-6)
+    report = tmp_path / "eval.json"
+    assert main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(out), "--flow-cache", cache, "--snippets", "3",
+                 "--json", str(report), "--quiet"]) == 0
+    res = json.loads(report.read_text())
+    assert res["familiarity"]["unfamiliar"] == 0  # the calibration clips themselves, with a margin
+    assert all("distance" in v for v in res["per_video"]) and len(res["per_video"]) == 12
+    live = SnippetRecognizer.from_tsn(rec)
+    wild = np.random.default_rng(0).normal(0, 15, (12, 2, H, W)).astype(np.float32)
+    probs = live.predict(wild)
+    assert live.last_unfamiliar and np.allclose(probs, 1 / 3)  # no `none` class here: nothing above chance
+    assert main(["gesture", "familiar", "--model", str(out), "--fit", spec, "--fit-cache", cache, "--fit-cache", cache,
+                 "--calibrate", spec, "--quiet"]) == 2
+    assert "one per --fit" in capsys.readouterr().err

@@ -123,3 +123,26 @@ def test_a_torch_export_window_model_is_refused_unopened(tmp_path):
     (d / "model.onnx").write_bytes(b"not a graph")
     with pytest.raises(MiburiError, match="model.onnx: not a loadable ONNX model"):
         load_recognizer(d)
+
+
+def test_an_unfamiliar_window_names_no_gesture_and_is_counted(clips, recognizer):
+    """Issue 20 item 10: a window whose feature is far from every training class (familiarity)
+    gives `none`, however sure the softmax is; a familiar one is left as the classifier says."""
+    import torch
+
+    from miburi.gesture.tsn.familiar import Familiarity
+
+    net = HorizontalMotion()
+
+    def score(x):  # the classifier's logits and a one-number "feature": the window's mean x-flow
+        return net(x), np.array([float(x[:, 0::2].mean())])
+
+    near = Familiarity(np.array([[0.0], [1.0]]), np.eye(1), threshold=1e6)
+    far = Familiarity(np.array([[100.0], [200.0]]), np.eye(1), threshold=1.0)
+    with torch.no_grad():
+        ds, pipe = run(clips["right"], SnippetRecognizer(score, CLASSES, flow_size=FLOW_SIZE, snippets=5, familiarity=near))
+        assert [(d.kind, d.gesture) for d in ds] == [("command", "on-the-right")]
+        assert "unfamiliar_windows" not in pipe.stats.counts
+        ds, pipe = run(clips["right"], SnippetRecognizer(score, CLASSES, flow_size=FLOW_SIZE, snippets=5, familiarity=far))
+    assert [d.kind for d in ds if d.kind == "command"] == []
+    assert pipe.stats.counts["unfamiliar_windows"] == pipe.stats.counts["windows"] > 0

@@ -167,6 +167,8 @@ class Pipeline:
                 with self.stats.time("recognise"):
                     probs = self.recognizer.predict(flows)
                 self.stats.count("windows")
+                if getattr(self.recognizer, "last_unfamiliar", False):
+                    self.stats.count("unfamiliar_windows")  # unlike every training clip: no gesture named
                 if self.on_probs is not None:
                     self.on_probs(t, probs)
         with self.stats.time("decision"):

@@ -47,16 +47,21 @@ def snippet_index(num_fields: int, snippets: int, length: int) -> np.ndarray:
 
 
 class SnippetRecognizer:
-    """`score`: (N, 2L, H, W) flow stacks in px -> (N, C) logits, one row per snippet."""
+    """`score`: (N, 2L, H, W) flow stacks in px -> (N, C) logits, one row per snippet; or
+    (logits, window feature (D,)) with `familiarity`: a window unlike the training clips
+    (gesture.tsn.familiar) names no gesture, whatever its softmax says."""
 
-    def __init__(self, score: Callable[[torch.Tensor], torch.Tensor], classes: Sequence[str], *,
+    def __init__(self, score: Callable[[torch.Tensor], torch.Tensor | tuple], classes: Sequence[str], *,
                  flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
-                 flow: torch.nn.Module | None = None, spotting: dict | None = None) -> None:
+                 flow: torch.nn.Module | None = None, spotting: dict | None = None, familiarity=None) -> None:
         if length < 1 or snippets < 1:
             raise MiburiError(f"length and snippets must be >= 1, got {length} and {snippets}")
         self.score, self.classes = score, tuple(classes)
         self.flow_size, self.length, self.snippets, self.flow = tuple(flow_size), length, snippets, flow
         self.spotting = dict(spotting or {})  # the model's operating point for live spotting (robot.app)
+        self.familiarity = familiarity
+        self.last_distance: float | None = None
+        self.last_unfamiliar = False
 
     def predict(self, flows: np.ndarray) -> np.ndarray:
         if flows.ndim != 4 or flows.shape[1] != 2 or flows.shape[0] < 1:
@@ -65,27 +70,35 @@ class SnippetRecognizer:
         x = torch.from_numpy(np.ascontiguousarray(flows[index.reshape(-1)], np.float32))
         x = x.reshape(self.snippets, 2 * self.length, *flows.shape[2:])
         with torch.inference_mode():
-            logits = self.score(x).float().cpu()
+            out = self.score(x)
+        logits, feature = out if isinstance(out, tuple) else (out, None)
+        logits = logits.float().cpu()
         if logits.ndim != 2 or logits.shape[1] != len(self.classes):
             raise MiburiError(f"recogniser returned scores {tuple(logits.shape)} for {len(self.classes)} classes")
-        return torch.softmax(logits.mean(dim=0), dim=-1).numpy().astype(np.float32)
+        probs = torch.softmax(logits.mean(dim=0), dim=-1).numpy().astype(np.float32)
+        self.last_distance, self.last_unfamiliar = None, False
+        if self.familiarity is not None and feature is not None:
+            from miburi.gesture.tsn.familiar import unfamiliar_probs
+
+            self.last_distance = self.familiarity.distance(feature)
+            if self.familiarity.threshold is not None and self.last_distance > self.familiarity.threshold:
+                self.last_unfamiliar = True
+                return unfamiliar_probs(self.classes)
+        return probs
 
     @classmethod
     def from_tsn(cls, rec) -> "SnippetRecognizer":
         """Wrap a `miburi.gesture.tsn.recognizer.Recognizer`: its TSN, crops, snippet count,
         flow size and flow method, with its own test transform — the live path feeds it exactly
         what `miburi gesture eval` does, only from flow computed incrementally."""
-        from miburi.gesture.tsn.transforms import test_transform
-
         autocast = getattr(rec, "_autocast", contextlib.nullcontext)  # bf16 where the model runs in it
 
-        def score(x: torch.Tensor) -> torch.Tensor:
-            crops = test_transform(x.to(rec.device), rec.input_size, crops=rec.crops)  # (crops, N, 2L, S, S)
+        def score(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
             with autocast():
-                return rec.tsn.snippet_scores(crops).mean(dim=0)  # (N, C): each crop's snippets in order
+                return rec.window_scores(x.to(rec.device))  # (N, C): each crop's snippets in order; (D,)
 
-        return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length,
-                   snippets=rec.snippets, flow=rec.flow, spotting=rec.card.get("spotting"))
+        return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length, snippets=rec.snippets,
+                   flow=rec.flow, spotting=rec.card.get("spotting"), familiarity=rec.familiarity)
 
 
 def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequence[str],

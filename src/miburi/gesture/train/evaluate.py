@@ -102,9 +102,12 @@ def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
 def _scored(recognizer: Recognizer, it, label: int, probs, sec: float, decode: float) -> dict:
     """A video's journal line: its class probabilities and what they took."""
     pred = int(np.argmax(probs))
-    return {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
-            "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": decode,
-            "parts": dict(recognizer.last_timing)}
+    rec = {"clip_id": it.clip_id, "label": label, "pred": pred, "confidence": float(probs[pred]),
+           "probs": [round(float(v), 5) for v in probs], "seconds": sec, "decode": decode,
+           "parts": dict(recognizer.last_timing)}
+    if recognizer.last_distance is not None:
+        rec["distance"] = round(float(recognizer.last_distance), 3)
+    return rec
 
 
 def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
@@ -136,7 +139,8 @@ def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict
         confusion[r["label"], r["pred"]] += 1
     seconds, parts, decode = [r["seconds"] for r in ok], [r["parts"] for r in ok], [r["decode"] for r in ok]
     videos = [{"clip_id": r["clip_id"], "label": classes[r["label"]], "predicted": classes[r["pred"]],
-               "confidence": r["confidence"], "probs": r.get("probs"), "seconds": r["seconds"]} for r in ok]
+               "confidence": r["confidence"], "probs": r.get("probs"), "seconds": r["seconds"],
+               **({"distance": r["distance"]} if "distance" in r else {})} for r in ok]
     done = int(confusion.sum())
     if not done:
         raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
@@ -154,8 +158,19 @@ def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict
         "dataset": dataset.name, "crops": recognizer.crops, "snippets": recognizer.snippets,
         "backbone": card["backbone"], "input_size": card["input_size"], "flow_method": card["flow"]["method"],
         "flow_size": card["flow"]["size"], "bf16": recognizer.bf16, "device": str(recognizer.device),
-        "per_video": videos,
+        "per_video": videos, **_familiarity(recognizer, ok),
     }
+
+
+def _familiarity(recognizer: Recognizer, ok: list[dict]) -> dict:
+    """How many clips live spotting would call unfamiliar (they name no gesture there); the
+    accuracy above is the classifier's alone."""
+    fam = recognizer.familiarity
+    dist = [r["distance"] for r in ok if "distance" in r]
+    if fam is None or fam.threshold is None or not dist:
+        return {}
+    return {"familiarity": {"threshold": fam.threshold, "unfamiliar": int(sum(d > fam.threshold for d in dist)),
+                            "max_distance": float(max(dist))}}
 
 
 def save_confusion_png(path: str | Path, result: dict) -> Path:

@@ -63,15 +63,20 @@ class TSN(nn.Module):
     def snippet_scores(self, x: torch.Tensor) -> torch.Tensor:
         """(B, N, 2L, H, W) -> per-snippet logits (B, N, classes), N snippets of any number,
         in temporal order (evenly spaced over the clip, as TSN samples them)."""
+        return self.snippet_features_and_scores(x)[1]
+
+    def snippet_features_and_scores(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The backbone's features (B, N, D) beside the logits: what familiarity measures."""
         b, n = x.shape[:2]
         if x.ndim != 5 or x.shape[2] != self.in_channels:
             raise ValueError(f"expected (B, N, {self.in_channels}, H, W), got {tuple(x.shape)}")
         feats = self.base(x.reshape(b * n, *x.shape[2:]))
         scores = self.fc(self.dropout(feats)).reshape(b, n, -1, self.num_classes)
+        feats = feats.reshape(b, n, -1)
         if self.consensus == "avg":
-            return scores[:, :, 0]
+            return feats, scores[:, :, 0]
         segment = torch.div(torch.arange(n, device=x.device) * self.segments, n, rounding_mode="floor")
-        return scores[:, torch.arange(n, device=x.device), segment]
+        return feats, scores[:, torch.arange(n, device=x.device), segment]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.snippet_scores(x).mean(dim=1)

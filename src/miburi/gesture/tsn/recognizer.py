@@ -16,6 +16,7 @@ import torch
 
 from miburi.errors import DataError, MiburiError
 
+from .familiar import Familiarity
 from .flowstack import eval_stacks
 from .model import TSN
 from .modeldir import load_flow, load_tsn, read_card
@@ -32,7 +33,8 @@ def _bf16(precision: str, device: torch.device) -> bool:
 
 class Recognizer:
     def __init__(self, tsn: TSN, flow: torch.nn.Module | None, card: dict, *, crops: int = 1, snippets: int | None = None,
-                 device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16) -> None:
+                 device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16,
+                 familiarity: Familiarity | None = None) -> None:
         if crops not in (1, 10):
             raise MiburiError(f"crops must be 1 or 10, got {crops}")
         self.card, self.crops = card, int(crops)
@@ -49,13 +51,17 @@ class Recognizer:
         self.input_size, self.length = int(card["input_size"]), int(card["length"])
         self.bf16, self.batch = _bf16(precision, self.device), int(batch)
         self.last_timing: dict[str, float] = {}
+        self.familiarity = familiarity  # how like the training clips a clip is (familiar.py); None: not fitted
+        self.last_distance: float | None = None
+        self.last_feature: np.ndarray | None = None  # the last clip's mean backbone feature
 
     @classmethod
     def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "Recognizer":
         """`with_flow=False`: for flow read from a cache (`predict_stacks`), e.g. a model trained on
         exact flow, which no method computes from frames."""
         card = read_card(path)
-        return cls(load_tsn(path, card), load_flow(path, card) if with_flow else None, card, **kw)
+        return cls(load_tsn(path, card), load_flow(path, card) if with_flow else None, card,
+                   familiarity=Familiarity.load(path, card), **kw)
 
     def _autocast(self):
         if not self.bf16:
@@ -102,9 +108,17 @@ class Recognizer:
         return probs, sec
 
     def _classify(self, stacks: torch.Tensor) -> np.ndarray:
+        logits, self.last_feature = self.window_scores(stacks)
+        probs = torch.softmax(logits.float().mean(dim=0), dim=-1).cpu().numpy().astype(np.float32)
+        self.last_distance = None if self.familiarity is None else self.familiarity.distance(self.last_feature)
+        return probs
+
+    def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+        """(N, 2L, H, W) stacks -> per-snippet logits (N, C), averaged over crops, and the
+        window's mean backbone feature (D,): the classifier's input and what familiarity reads."""
         x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
-        scores = self.tsn.snippet_scores(x)  # each crop's N snippets in order (an order consensus needs it)
-        return torch.softmax(scores.float().mean(dim=(0, 1)), dim=-1).cpu().numpy().astype(np.float32)
+        feats, scores = self.tsn.snippet_features_and_scores(x)  # each crop's N snippets in order
+        return scores.mean(dim=0), feats.float().mean(dim=(0, 1)).cpu().numpy()
 
     def label(self, probs: np.ndarray) -> str:
         return self.classes[int(np.argmax(probs))]
