@@ -46,6 +46,8 @@ PRETRAIN = (f"miburi:{DATA}_seed100:all", "_s100")  # 40 more people (generator 
 # 48 more none clips of the protocol's 12 people (reps 5-8), kinds in turn: seed 0's 48 were drawn by chance
 # (6 scratches, 17 walks) and scratching the head is what the unseen people's none clips are mistaken for
 NEGATIVES = (f"miburi:{DATA}:train+miburi:{DATA}_negbal:all", "_plusnegbal")
+# and 48 of people talking with their hands (reps 9-12): motion that is no command, like real people's
+GESTICULATE = (f"miburi:{DATA}:train+miburi:{DATA}_negbal:all+miburi:{DATA}_neggest:all", "_plusneggest")
 BASE = ["--backbone", "small", "--optimizer", "adam"]
 
 
@@ -53,7 +55,7 @@ BASE = ["--backbone", "small", "--optimizer", "adam"]
 class Run:
     change: str  # against the shipped model
     flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
-    data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only) | negatives
+    data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only) | negatives | gesticulate
     flow: str = "dis"  # dis (DIS-medium) | dis-fast | exact
     kind: str = "tsn"  # tsn | shipped | oracle
     base: str | None = None  # the run this one changes one lever of (its own paired test)
@@ -120,6 +122,10 @@ RUNS: dict[str, Run] = {
                          "(data/miburi_v2_320_negbal: reps 5-8)",
                          BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
                          data="negatives", base="length-10"),
+    "negatives-gest": Run("negatives-bal with 48 more none clips of the same people talking with their hands "
+                          "(data/miburi_v2_320_neggest: reps 9-12, kind gesticulate)",
+                          BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
+                          data="gesticulate", base="negatives-bal"),
 }
 
 
@@ -138,9 +144,9 @@ def train(run: str, threads: int) -> None:
     out = model_dir(run)
     if r.kind != "tsn" or (out / "card.json").exists():
         return
-    spec, suffix = {"pretrain": PRETRAIN, "negatives": NEGATIVES}.get(r.data, SETS["train"])
-    if r.data == "negatives":
-        joint_cache(CACHES[r.flow], ["", "_negbal"], suffix)
+    spec, suffix = {"pretrain": PRETRAIN, "negatives": NEGATIVES, "gesticulate": GESTICULATE}.get(r.data, SETS["train"])
+    if r.data in ("negatives", "gesticulate"):
+        joint_cache(CACHES[r.flow], ["", "_negbal"] + (["_neggest"] if r.data == "gesticulate" else []), suffix)
     resume = ["--resume"] if (out / "train" / "last.ckpt").exists() else []
     sh([".venv/bin/miburi", "gesture", "train", "--dataset", spec, "--flow", f"cache:{CACHES[r.flow]}{suffix}", *r.flags,
         "--out", str(out), "--quiet", *resume], threads)

@@ -178,5 +178,12 @@ def test_negatives_only_set_of_the_same_people_with_kinds_in_turn(tmp_path, caps
     assert drawn.tracks and np.array_equal(drawn.times, forced.times) and all(np.array_equal(drawn.tracks[k], forced.tracks[k]) for k in drawn.tracks)
     assert main(["data", "gestures", "--out", str(tmp_path / "bad"), *base, "--negatives", "1", "--negative-kinds", "dance"]) == 2
     assert "dance" in capsys.readouterr().err
+    gest = tmp_path / "gest"  # asked-for only: talking with the hands, in front of the torso
+    assert main(["data", "gestures", "--out", str(gest), *base, "--reps", "0", "--negatives", "1",
+                 "--negative-kinds", "gesticulate"]) == 0
+    with np.load(gest / "gt" / "none" / "u01_r1.npz") as z:
+        assert json.loads(bytes(z["meta"]).decode())["negative"] == "gesticulate"
+    g = perform(plan(GenOptions(out="x", users=1, reps=0, negatives=1, seed=3, negative_kinds=("gesticulate",)))[0])
+    assert np.ptp(g.tracks["d.y"]) > 0.05 and g.act.negative == "gesticulate"  # the hand moves
     assert main(["data", "gestures", "--out", str(tmp_path / "none"), *base, "--reps", "0"]) == 2
     assert "--negatives" in capsys.readouterr().err

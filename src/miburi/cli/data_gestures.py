@@ -25,7 +25,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="a new seed gives new, unseen users")
     p.add_argument("--negatives", type=_int_at_least(0), default=0, help="number of `none` clips (default 0)")
     p.add_argument("--negative-kinds", metavar="K,K",
-                   help="none clips take these kinds in turn (still, walk, scratch, distractor; default: each drawn by chance)")
+                   help="none clips take these kinds in turn (still, walk, scratch, distractor, gesticulate; default: each "
+                        "drawn by chance from the first four)")
     p.add_argument("--workers", type=_int_at_least(1), default=None, help="processes (default: usable cores)")
     p.add_argument("--clean", action="store_true",
                    help="no camera shake, lighting change, blur, noise or random distractors")

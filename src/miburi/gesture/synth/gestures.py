@@ -18,7 +18,9 @@ from miburi.gesture.synth.choreo import Seq
 from miburi.gesture.synth.people import Person
 
 PI = np.pi
-NEGATIVE_KINDS = ("still", "walk", "scratch", "distractor")
+NEGATIVE_KINDS = ("still", "walk", "scratch", "distractor")  # what a `none` clip draws by chance
+# only when asked for (--negative-kinds): adding it to the draw would change every existing set's clips
+ASKED_KINDS = ("gesticulate",)
 HAND_OF = {"pick-bag": "fist", "drop-bag": "fist", "follow-me": "open", "stop-follow-me": "open",
            "bring-drink": "cup", "bring-food": "pinch", "on-the-left": "point", "on-the-right": "point",
            "yes": "thumb", "no": "open", "none": "relaxed"}
@@ -130,6 +132,17 @@ def _negative(q, L, s_d, rng, kind):
         q.to(0.7, d_x=hx + 0.02, d_y=hy + 0.1, d_lu=0.9, d_lf=0.9, d_e=1.0, d_hw=1.0, d_h=PI + 0.6, hroll=-0.1 * s_d)
         q.osc(rng.uniform(0.8, 1.4), [("d.x", 0.012, int(rng.integers(3, 6))), ("d.y", 0.008, 4)])
         return q.back(0.7)
+    if kind == "gesticulate":  # talking with the hands: beats in front of the torso, never to the face or out
+        (cx, cy), (bx, by) = L["chest"], L["belly"]
+        both = rng.random() < 0.5
+        for _ in range(int(rng.integers(3, 7))):
+            y = cy + rng.uniform(0.0, 1.0) * (by - cy)
+            pose = dict(d_x=cx + rng.uniform(-0.03, 0.08), d_y=y + rng.uniform(-0.02, 0.03), d_lf=rng.uniform(0.6, 1.0),
+                        hyaw=rng.uniform(-0.25, 0.25), hpitch=rng.uniform(-0.15, 0.15))
+            if both:
+                pose.update(n_x=cx + rng.uniform(-0.03, 0.08), n_y=y + rng.uniform(-0.02, 0.03), n_lf=rng.uniform(0.6, 1.0))
+            q.to(rng.uniform(0.3, 0.6), **pose).hold(rng.uniform(0.05, 0.3))
+        return q.back(0.6)
     return q.hold(rng.uniform(2.2, 3.2))  # still / distractor-only: the person just stands
 
 
@@ -145,7 +158,7 @@ def choreograph(gesture: str, dims: BodyDims, person: Person, rng: np.random.Gen
     rest = dims.rest_keys()
     q = Seq(rest, t=rng.uniform(0.35, 0.8), speed=person.speed * rng.uniform(0.92, 1.08),
             amp=person.amp * rng.uniform(0.92, 1.08), rng=rng, jitter=0.12)
-    L = {n: dims.landmark(n) for n in ("mouth", "head_top", "chest")}
+    L = {n: dims.landmark(n) for n in ("mouth", "head_top", "chest", "belly")}
     start = q.t
     if gesture == "none":
         negative = negative or NEGATIVE_KINDS[0]
