@@ -133,7 +133,7 @@ def _negative(q, L, s_d, rng, kind):
         q.osc(rng.uniform(0.8, 1.4), [("d.x", 0.012, int(rng.integers(3, 6))), ("d.y", 0.008, 4)])
         return q.back(0.7)
     if kind == "gesticulate":  # talking with the hands: beats in front of the torso, never to the face or out
-        (cx, cy), (bx, by) = L["chest"], L["belly"]
+        (cx, cy), by = L["chest"], L["belly"][1]
         both = rng.random() < 0.5
         for _ in range(int(rng.integers(3, 7))):
             y = cy + rng.uniform(0.0, 1.0) * (by - cy)
