@@ -437,3 +437,35 @@ def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, caps
     assert main(["gesture", "familiar", "--model", str(out), "--fit", spec, "--fit-cache", cache, "--fit-cache", cache,
                  "--calibrate", spec, "--quiet"]) == 2
     assert "one per --fit" in capsys.readouterr().err
+
+
+def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path, capsys):
+    from miburi.gesture.flowcache import read_flow_stacks
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    train(_cfg(cached, a, steps=10))
+    train(_cfg(cached, b, steps=10, seed=1))
+    train(_cfg(cached, c, steps=10, length=3))
+    fused = tmp_path / "fused"
+    assert main(["gesture", "fuse", "--members", f"{a},{b}", "--weights", "1,3", "--out", str(fused)]) == 0
+    rec = Recognizer.from_dir(fused, with_flow=False, snippets=3)
+    ra, rb = (Recognizer.from_dir(m, with_flow=False, snippets=3) for m in (a, b))
+    stacks = torch.from_numpy(read_flow_stacks(cached / "cache", [0, 3, 6], clip_id="up/c1"))
+    (sa, fa), (sb, _) = ra.window_scores(stacks), rb.window_scores(stacks)
+    want = torch.softmax((0.25 * sa + 0.75 * sb).mean(dim=0), dim=-1).numpy()
+    assert np.allclose(rec.predict_stacks(stacks)[0], want, atol=1e-5)
+    assert rec.last_feature.shape == (2 * fa.shape[0],)  # familiarity reads every member's features
+    report = tmp_path / "eval.json"
+    spec, cache = f"folder:{cached / 'videos'}", str(cached / "cache")
+    assert main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(fused), "--flow-cache", cache, "--snippets", "3",
+                 "--json", str(report), "--quiet"]) == 0
+    assert json.loads(report.read_text())["videos"] == 12
+    assert main(["gesture", "fuse", "--members", f"{a},{c}", "--out", str(tmp_path / "bad")]) == 2
+    assert "length" in capsys.readouterr().err  # members must read the same snippets of the same flow
+    assert main(["gesture", "fuse", "--members", str(a), "--out", str(tmp_path / "one")]) == 2
+    card = json.loads((fused / "card.json").read_text())
+    card["members"][1] = "../../a"
+    (fused / "card.json").write_text(json.dumps(card))
+    with pytest.raises(MiburiError, match="outside"):
+        Recognizer.from_dir(fused, with_flow=False)

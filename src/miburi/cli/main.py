@@ -20,7 +20,7 @@ COMMANDS: dict[str | None, tuple[str, list[str]]] = {
     "gesture": (
         "gesture recognition: flow extraction, TSN, baselines",
         ["miburi.cli.gesture", "miburi.cli.gesture_tsn", "miburi.cli.gesture_idt", "miburi.cli.gesture_compare",
-         "miburi.cli.gesture_oracle", "miburi.cli.gesture_familiar"],
+         "miburi.cli.gesture_oracle", "miburi.cli.gesture_familiar", "miburi.cli.gesture_fuse"],
     ),
     None: (
         "",

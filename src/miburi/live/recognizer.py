@@ -14,7 +14,6 @@ anything before an error; they are refused, never opened.
 
 from __future__ import annotations
 
-import contextlib
 import json
 from pathlib import Path
 from typing import Callable, Protocol, Sequence
@@ -91,11 +90,8 @@ class SnippetRecognizer:
         """Wrap a `miburi.gesture.tsn.recognizer.Recognizer`: its TSN, crops, snippet count,
         flow size and flow method, with its own test transform — the live path feeds it exactly
         what `miburi gesture eval` does, only from flow computed incrementally."""
-        autocast = getattr(rec, "_autocast", contextlib.nullcontext)  # bf16 where the model runs in it
-
         def score(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
-            with autocast():
-                return rec.window_scores(x.to(rec.device))  # (N, C): each crop's snippets in order; (D,)
+            return rec.window_scores(x.to(rec.device))  # (N, C): each crop's snippets in order, bf16 inside; (D,)
 
         return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length, snippets=rec.snippets,
                    flow=rec.flow, spotting=rec.card.get("spotting"), familiarity=rec.familiarity)

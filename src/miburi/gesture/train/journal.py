@@ -23,11 +23,13 @@ def journal_for(report: str | Path) -> Path:
 
 
 def fingerprint(model_dir: str | Path) -> str:
-    """sha256 over the folder's card and weights: a retrained model in the same folder is another model."""
+    """sha256 over the folder's card and weights (a fusion's members' too): a retrained model in
+    the same folder is another model."""
     h = hashlib.sha256()
-    for f in sorted(Path(model_dir).glob("*")):
+    d = Path(model_dir)
+    for f in sorted([*d.glob("*"), *d.glob("members/*/*")]):
         if f.is_file() and f.suffix in (".json", ".safetensors"):
-            h.update(f.name.encode())
+            h.update(str(f.relative_to(d)).encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
 

@@ -31,7 +31,51 @@ def _bf16(precision: str, device: torch.device) -> bool:
     return resolve_precision(precision, accelerator=accel).startswith("bf16")
 
 
-class Recognizer:
+class ClipScorer:
+    """What a recogniser does with a clip, given `frame_stacks` (frames -> flow stacks) and
+    `window_scores` (stacks -> per-snippet logits, window feature): a TSN or a fusion of TSNs."""
+
+    classes: list[str]
+    length: int
+    device: torch.device
+    familiarity: Familiarity | None
+    last_timing: dict[str, float]
+    last_distance: float | None
+    last_feature: np.ndarray | None
+
+    def predict(self, frames: np.ndarray) -> tuple[np.ndarray, float]:
+        """uint8 (T,H,W,3) RGB frames -> (class probabilities (C,), seconds taken)."""
+        stacks, timing = self.frame_stacks(frames)
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            probs = self._classify(stacks)
+        tsn = time.perf_counter() - t0
+        self.last_timing = {**timing, "tsn": tsn, "total": timing["resize"] + timing["flow"] + tsn}
+        return probs, self.last_timing["total"]
+
+    def predict_stacks(self, stacks: torch.Tensor | np.ndarray) -> tuple[np.ndarray, float]:
+        """(N, 2L, H, W) flow stacks in px of the card's flow grid -> (probabilities, seconds)."""
+        x = torch.as_tensor(np.asarray(stacks, np.float32)).to(self.device)
+        if x.ndim != 4 or x.shape[1] != 2 * self.length:
+            raise DataError(f"flow stacks must be (N, {2 * self.length}, H, W), got {tuple(x.shape)}")
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            probs = self._classify(x)
+        sec = time.perf_counter() - t0
+        self.last_timing = {"resize": 0.0, "flow": 0.0, "tsn": sec, "total": sec}
+        return probs, sec
+
+    def _classify(self, stacks: torch.Tensor) -> np.ndarray:
+        logits, self.last_feature = self.window_scores(stacks)
+        probs = torch.softmax(logits.float().mean(dim=0), dim=-1).cpu().numpy().astype(np.float32)
+        self.last_distance = None if self.familiarity is None else self.familiarity.distance(self.last_feature)
+        return probs
+
+    def label(self, probs: np.ndarray) -> str:
+        return self.classes[int(np.argmax(probs))]
+
+
+class Recognizer(ClipScorer):
     def __init__(self, tsn: TSN, flow: torch.nn.Module | None, card: dict, *, crops: int = 1, snippets: int | None = None,
                  device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16,
                  familiarity: Familiarity | None = None) -> None:
@@ -57,8 +101,13 @@ class Recognizer:
 
     @classmethod
     def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "Recognizer":
-        """`with_flow=False`: for flow read from a cache (`predict_stacks`), e.g. a model trained on
+        """A TSN model folder, or a fusion of several (gesture.tsn.fusion: the same interface).
+        `with_flow=False`: for flow read from a cache (`predict_stacks`), e.g. a model trained on
         exact flow, which no method computes from frames."""
+        from .fusion import FusedRecognizer, is_fusion
+
+        if is_fusion(path):
+            return FusedRecognizer.from_dir(path, with_flow=with_flow, **kw)
         card = read_card(path)
         return cls(load_tsn(path, card), load_flow(path, card) if with_flow else None, card,
                    familiarity=Familiarity.load(path, card), **kw)
@@ -75,8 +124,8 @@ class Recognizer:
             return frames
         return np.stack([resize_frame(f, self.flow_size) for f in frames])
 
-    def predict(self, frames: np.ndarray) -> tuple[np.ndarray, float]:
-        """uint8 (T,H,W,3) RGB frames -> (class probabilities (C,), seconds taken)."""
+    def frame_stacks(self, frames: np.ndarray) -> tuple[torch.Tensor, dict[str, float]]:
+        """The (snippets, 2L, h, w) flow stacks `predict` classifies, and their resize/flow seconds."""
         frames = np.asarray(frames)
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
             raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
@@ -89,36 +138,14 @@ class Recognizer:
         with torch.inference_mode(), self._autocast():
             stacks = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
                                  batch=self.batch, device=self.device)
-            t2 = time.perf_counter()
-            probs = self._classify(stacks)
-        t3 = time.perf_counter()
-        self.last_timing = {"resize": t1 - t0, "flow": t2 - t1, "tsn": t3 - t2, "total": t3 - t0}
-        return probs, t3 - t0
+        return stacks, {"resize": t1 - t0, "flow": time.perf_counter() - t1}
 
-    def predict_stacks(self, stacks: torch.Tensor | np.ndarray) -> tuple[np.ndarray, float]:
-        """(N, 2L, H, W) flow stacks in px of the card's flow grid -> (probabilities, seconds)."""
-        x = torch.as_tensor(np.asarray(stacks, np.float32)).to(self.device)
-        if x.ndim != 4 or x.shape[1] != 2 * self.length:
-            raise DataError(f"flow stacks must be (N, {2 * self.length}, H, W), got {tuple(x.shape)}")
-        t0 = time.perf_counter()
-        with torch.inference_mode(), self._autocast():
-            probs = self._classify(x)
-        sec = time.perf_counter() - t0
-        self.last_timing = {"resize": 0.0, "flow": 0.0, "tsn": sec, "total": sec}
-        return probs, sec
-
-    def _classify(self, stacks: torch.Tensor) -> np.ndarray:
-        logits, self.last_feature = self.window_scores(stacks)
-        probs = torch.softmax(logits.float().mean(dim=0), dim=-1).cpu().numpy().astype(np.float32)
-        self.last_distance = None if self.familiarity is None else self.familiarity.distance(self.last_feature)
-        return probs
-
+    @torch.no_grad()
     def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
         """(N, 2L, H, W) stacks -> per-snippet logits (N, C), averaged over crops, and the
         window's mean backbone feature (D,): the classifier's input and what familiarity reads."""
         x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
-        feats, scores = self.tsn.snippet_features_and_scores(x)  # each crop's N snippets in order
-        return scores.mean(dim=0), feats.float().mean(dim=(0, 1)).cpu().numpy()
+        with self._autocast():
+            feats, scores = self.tsn.snippet_features_and_scores(x)  # each crop's N snippets in order
+        return scores.float().mean(dim=0), feats.float().mean(dim=(0, 1)).cpu().numpy()
 
-    def label(self, probs: np.ndarray) -> str:
-        return self.classes[int(np.argmax(probs))]

@@ -1,0 +1,122 @@
+"""Late fusion of several TSN models: TSN's own way of combining streams (a weighted average of
+the class scores), here over models that read the same flow, e.g. two consensus types or two
+training sets. Independent errors average out; the flow, the costly part, is computed once.
+
+A fusion folder holds its members, each a complete TSN folder::
+
+    DIR/card.json        {"format": "miburi-fusion/1", "members": ["members/0", ...], "weights": [...]}
+    DIR/members/0/ ...   a `miburi gesture train` folder, copied
+
+`Recognizer.from_dir` opens either kind, so eval, live spotting and `gesture familiar` take both.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from miburi.errors import MiburiError
+from miburi.utils.atomic import atomic_write_text
+
+from .familiar import Familiarity
+from .modeldir import CARD
+from .recognizer import ClipScorer
+
+FORMAT = "miburi-fusion/1"
+SHARED = ("classes", "length", "flow")  # what every member must agree on: one flow feeds them all
+
+
+def is_fusion(path: str | Path) -> bool:
+    card = Path(path) / CARD
+    try:
+        return card.is_file() and json.loads(card.read_text()).get("format") == FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _flow_key(card: dict) -> dict:
+    f = card["flow"]
+    return {"method": f.get("method"), "size": list(f.get("size") or []), "pool": int(f.get("pool") or 1)}
+
+
+def save_fusion(out: str | Path, members: list[str | Path], weights: list[float] | None = None) -> dict:
+    """Copy the member folders into OUT/members/ and write the fusion card (last)."""
+    from .modeldir import read_card
+
+    if len(members) < 2:
+        raise MiburiError(f"a fusion needs at least 2 members, got {len(members)}")
+    weights = [1.0] * len(members) if weights is None else [float(w) for w in weights]
+    if len(weights) != len(members) or any(not w > 0 for w in weights):
+        raise MiburiError(f"--weights: one positive weight per member ({len(members)}), got {weights}")
+    cards = [read_card(m) for m in members]
+    for m, c in zip(members[1:], cards[1:]):
+        for key, want, have in (("classes", cards[0]["classes"], c["classes"]), ("length", cards[0]["length"], c["length"]),
+                                ("flow", _flow_key(cards[0]), _flow_key(c))):
+            if want != have:
+                raise MiburiError(f"{m}: {key} {have} differs from {members[0]}'s {want}; fused members read one flow")
+    out = Path(out)
+    if (out / CARD).exists():
+        raise MiburiError(f"{out}: already a model folder; choose another --out")
+    names = []
+    for i, m in enumerate(members):
+        dst = out / "members" / str(i)
+        if dst.exists():
+            shutil.rmtree(dst)  # a half-copied member of an earlier, interrupted run
+        shutil.copytree(m, dst, ignore=shutil.ignore_patterns("train", "eval"))  # the model, not its training state
+        names.append(f"members/{i}")
+    card = {"format": FORMAT, "members": names, "weights": weights, "classes": cards[0]["classes"],
+            "sources": [str(m) for m in members]}
+    atomic_write_text(out / CARD, json.dumps(card, indent=2) + "\n")
+    return card
+
+
+class FusedRecognizer(ClipScorer):
+    """The `Recognizer` interface over several members: per-snippet scores averaged with the
+    weights, then TSN's consensus and softmax; features concatenated (familiarity reads them)."""
+
+    def __init__(self, members: list, weights: list[float], card: dict, *, familiarity: Familiarity | None = None):
+        self.members, self.weights = members, np.asarray(weights, np.float64) / float(np.sum(weights))
+        first = members[0]
+        self.card = {**first.card, **card}  # backbone, input size, flow: the members'; members, weights: its own
+        self.classes, self.flow, self.flow_size = first.classes, first.flow, first.flow_size
+        self.length, self.snippets, self.crops = first.length, first.snippets, first.crops
+        self.bf16, self.device = first.bf16, first.device
+        self.familiarity = familiarity
+        self.last_timing: dict[str, float] = {}
+        self.last_distance: float | None = None
+        self.last_feature: np.ndarray | None = None
+
+    @classmethod
+    def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "FusedRecognizer":
+        from .recognizer import Recognizer
+
+        d = Path(path)
+        try:
+            card = json.loads((d / CARD).read_text())
+            names, weights = list(card["members"]), [float(w) for w in card["weights"]]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise MiburiError(f"{d / CARD}: not a fusion card ({exc})") from None
+        for n in names:
+            if not (d / n).resolve().is_relative_to(d.resolve()):
+                raise MiburiError(f"{d / CARD}: member {n!r} points outside the folder")
+        if len(names) != len(weights) or len(names) < 2:
+            raise MiburiError(f"{d / CARD}: {len(names)} members, {len(weights)} weights")
+        members = [Recognizer.from_dir(d / n, with_flow=with_flow and i == 0, **kw) for i, n in enumerate(names)]
+        for n, m in zip(names[1:], members[1:]):
+            if m.classes != members[0].classes or m.length != members[0].length:
+                raise MiburiError(f"{d / n}: classes or snippet length differ from {d / names[0]}'s")
+            m.familiarity = None  # the fusion has its own, over all members' features
+        members[0].familiarity = None
+        return cls(members, weights, card, familiarity=Familiarity.load(d, card))
+
+    def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+        parts = [m.window_scores(stacks) for m in self.members]
+        scores = sum(float(w) * s for w, (s, _) in zip(self.weights, parts))
+        return scores, np.concatenate([f for _, f in parts])
+
+    def frame_stacks(self, frames: np.ndarray) -> tuple[torch.Tensor, dict[str, float]]:
+        return self.members[0].frame_stacks(frames)  # the flow, once, by the first member
