@@ -64,7 +64,7 @@ def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
 
     name = f"{Path(model).name}_{video.stem}"
     probs = SCENES_DIR / "probs" / f"{name}.npz"
-    weights = [p for p in (Path(model) / "model.safetensors", Path(model) / "model.pt2") if p.exists()]
+    weights = [p for p in Path(model).rglob("*") if p.suffix in (".safetensors", ".onnx") or p.name == "card.json"]
     if probs.exists() and all(probs.stat().st_mtime > w.stat().st_mtime for w in weights):
         from miburi.live.recognizer import load_recognizer
         from miburi.robot.app import spotting_settings
