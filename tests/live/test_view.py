@@ -1,6 +1,7 @@
 """`--show` (local MJPEG page, checked in headless chromium) and `--save` (annotated mp4)."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -90,11 +91,44 @@ def test_sigterm_finalises_the_recording_as_ctrl_c_does(tmp_path):
     saved = tmp_path / "out" / "view.mp4"
     proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
                              "--realtime", "--save", str(saved)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # start-up, then a second or two of the 12 s clip
+    deadline = time.time() + 60  # start-up (slower on a loaded machine), then a second or two of the 12 s clip
+    while time.time() < deadline and not (saved.exists() and saved.stat().st_size > 0) and proc.poll() is None:
+        time.sleep(0.1)
+    time.sleep(1.5)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "interrupted" in err
     video = read_video(saved)
     assert 5 <= len(video) < 180  # what was seen up to the signal, not the whole clip
+    assert [p.name for p in saved.parent.iterdir()] == ["view.mp4"]
+
+
+def test_kill_minus_nine_leaves_a_playable_recording(tmp_path):
+    """Issue 20 item 4: --save writes a fragmented MP4 in place, so a run killed outright keeps
+    all but its last second, playable, and no hidden temp file."""
+    import signal
+
+    clip = write_video(tmp_path / "right.mp4", render(RIGHT * 3))
+    model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    saved = tmp_path / "out" / "view.mp4"
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
+                             "--realtime", "--save", str(saved)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not (saved.exists() and saved.stat().st_size > 20_000):
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            time.sleep(0.1)
+        time.sleep(1.5)  # a fragment or two more
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    from miburi.gesture.data.video import TruncatedVideo
+
+    try:
+        video = read_video(saved)
+    except TruncatedVideo as exc:  # the fragment the kill cut short; every whole one before it plays
+        video = exc.partial
+    assert video is not None and 15 <= len(video) < 180  # at least the first fragment (1 s at 15 fps), not the clip
     assert [p.name for p in saved.parent.iterdir()] == ["view.mp4"]

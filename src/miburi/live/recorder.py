@@ -3,8 +3,9 @@
 Each frame's view state is captured in the flow thread, so the video shows exactly what the
 robot saw and decided at that moment; rendering and H.264 encoding (~15 ms a frame at 640x480)
 happen in a writer thread, so recording costs the live pipeline a queue put, not a frame time.
-The queue is bounded (a slow disk blocks capture rather than filling memory). The file appears,
-whole, when the run ends (written beside it, then renamed).
+The queue is bounded (a slow disk blocks capture rather than filling memory). The file is a
+fragmented MP4 written in place, a fragment a second: a run killed outright (kill -9, power
+loss) leaves a playable recording of all but its last second, and nothing hidden beside it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from miburi.errors import MiburiError
 from .view import ViewState, render
 
 QUEUE = 256  # frames waiting to be rendered (~1 MB each at 640x480)
+FRAGMENT = 1.0  # seconds of video a kill can lose
 
 
 class Recorder:
@@ -27,7 +29,6 @@ class Recorder:
         self.path, self.state, self.fps = Path(path), state, fps
         if self.path.suffix.lower() != ".mp4":
             raise MiburiError(f"--save {self.path}: expected an .mp4 file name")
-        self.tmp = self.path.with_name(f".{self.path.stem}.tmp{os.getpid()}{self.path.suffix}")
         self.writer = None
         self.frames = 0
         self.error: BaseException | None = None
@@ -58,7 +59,8 @@ class Recorder:
         if self.writer is None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self.writer = VideoWriter(self.tmp, fps=self.fps() if callable(self.fps) else self.fps, size=(image.shape[1], image.shape[0]))
+                self.writer = VideoWriter(self.path, fps=self.fps() if callable(self.fps) else self.fps,
+                                          size=(image.shape[1], image.shape[0]), fragment_every=FRAGMENT)
             except OSError as exc:
                 raise MiburiError(f"--save {self.path}: cannot write ({exc.strerror or exc})") from None
         self.writer.write(image)
@@ -70,13 +72,11 @@ class Recorder:
             self._thread.join()
         if self.error is not None:
             if self.writer is not None:
-                self.writer.container.close()
+                self.writer.container.close()  # what was written stays playable
                 self.writer = None
-            self.tmp.unlink(missing_ok=True)
             err, self.error = self.error, None
             raise err if isinstance(err, MiburiError) else MiburiError(f"--save {self.path}: {err}")
         if self.writer is None:
             return
         self.writer.close()
         self.writer = None
-        os.replace(self.tmp, self.path)

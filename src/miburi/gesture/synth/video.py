@@ -22,11 +22,15 @@ def pick_codec() -> str:
 class VideoWriter:
     """Write RGB uint8 frames to `path` (an .mp4, written by the caller atomically)."""
 
-    def __init__(self, path: str | os.PathLike, *, fps: float, size: tuple[int, int], crf: int = 20):
+    def __init__(self, path: str | os.PathLike, *, fps: float, size: tuple[int, int], crf: int = 20,
+                 fragment_every: float | None = None):
+        """`fragment_every` S: a fragmented MP4 with a keyframe and a fragment every S seconds,
+        playable up to its last fragment however the writer dies (a recording, not a data set)."""
         W, H = size
         if W % 2 or H % 2:
             raise DataError(f"video size {W}x{H}: yuv420p needs even width and height")
-        self.container = av.open(str(path), mode="w", format="mp4")
+        frag = {"movflags": "frag_keyframe+empty_moov+default_base_moof"} if fragment_every else {}
+        self.container = av.open(str(path), mode="w", format="mp4", options=frag)
         self.codec = pick_codec()
         rate = Fraction(fps).limit_denominator(1001)
         self.stream = self.container.add_stream(self.codec, rate=rate)
@@ -37,6 +41,8 @@ class VideoWriter:
         else:
             self.stream.bit_rate = int(12 * W * H * float(rate))  # ~0.4 bit/pixel/frame
             self.stream.codec_context.gop_size = 12
+        if fragment_every:
+            self.stream.codec_context.gop_size = max(1, round(fragment_every * float(rate)))
 
     def write(self, rgb: np.ndarray) -> None:
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
