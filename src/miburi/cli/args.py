@@ -34,8 +34,11 @@ def int_at_least(lo: int) -> Callable[[str], int]:
     return number_in(lo, integer=True)
 
 
+MAX_PIXELS = 4096 * 4096  # a frame beyond this cannot be a camera's, and its buffers would not fit memory
+
+
 def size_wh(*, min_side: int = 32, even: bool = False) -> Callable[[str], tuple[int, int]]:
-    """An argparse type for 'WxH' -> (W, H)."""
+    """An argparse type for 'WxH' -> (W, H), refused before anything is allocated when too large."""
 
     def parse(text: str) -> tuple[int, int]:
         try:
@@ -45,6 +48,8 @@ def size_wh(*, min_side: int = 32, even: bool = False) -> Callable[[str], tuple[
         if w < min_side or h < min_side or (even and (w % 2 or h % 2)):
             need = f"{'even sizes of ' if even else ''}at least {min_side}x{min_side}"
             raise argparse.ArgumentTypeError(f"need {need}, got {text}")
+        if w * h > MAX_PIXELS:
+            raise argparse.ArgumentTypeError(f"{text} is {w * h / 1e6:.0f} megapixels; at most 4096x4096 (16.8 MP)")
         return w, h
 
     return parse

@@ -47,6 +47,8 @@ def _lines(args):
             yield from fh
     except OSError as exc:
         raise MiburiError(f"{args.input}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise MiburiError(f"{args.input}: not text (byte {exc.start} is not UTF-8); expected JSON lines of commands") from None
 
 
 def cmd_robot_sim(args) -> int:

@@ -41,6 +41,9 @@ def model_info(name: str) -> ModelInfo:
     return _REGISTRY[key]
 
 
+MAX_WIDTH = 2.0
+
+
 def create_model(name: str, width: float = 1.0, **kwargs) -> nn.Module:
     """Build a registered network; `width` scales every channel count (1.0 = the paper's size)."""
     info = model_info(name)
@@ -48,8 +51,9 @@ def create_model(name: str, width: float = 1.0, **kwargs) -> nn.Module:
         width = float(width)
     except (TypeError, ValueError):
         raise MiburiError(f"width must be a number, got {width!r}") from None
-    if not width > 0 or width > 8:
-        raise MiburiError(f"width must be in (0, 8], got {width!r}")
+    if not width > 0 or width > MAX_WIDTH:
+        raise MiburiError(f"width must be in (0, {MAX_WIDTH:g}], got {width!r}: the paper's networks are width 1, and "
+                          f"memory and time grow with its square (width 7 took 9.5 GB and 90 s a pair here)")
     model = info.builder(width=width, **kwargs)
     model.model_name = info.name
     model.width = width

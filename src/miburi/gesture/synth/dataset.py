@@ -129,6 +129,8 @@ def read_settings(root: str | os.PathLike) -> dict | None:
 
 
 def _check_settings(root: Path, opts: GenOptions) -> None:
+    if root.exists() and not root.is_dir():
+        raise MiburiError(f"--out {root}: is a file, not a folder for a data set")
     path = root / SETTINGS
     want = opts.fingerprint()
     have = read_settings(root)
