@@ -469,3 +469,27 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     (fused / "card.json").write_text(json.dumps(card))
     with pytest.raises(MiburiError, match="outside"):
         Recognizer.from_dir(fused, with_flow=False)
+
+
+def test_eval_counts_a_truncated_video_as_failed(videos, tmp_path):
+    """Issue 20 item 9: part of a clip is not the clip; eval reports it failed, as extract-flow does."""
+    import shutil
+
+    from gesture_videos import truncated_copy, write_clip
+
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.train.evaluate import evaluate
+    from miburi.gesture.tsn.recognizer import Recognizer
+
+    root = tmp_path / "set"
+    shutil.copytree(videos / "train", root)
+    full = write_clip(tmp_path / "full.mp4", n=12, opts={"movflags": "+faststart"}, fresh=True)
+    truncated_copy(full, root / "up" / "v1.mp4")
+    out = tmp_path / "model"
+    train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
+                         backbone="small", input_size=32, batch=2, steps=1, progress=False))
+    warnings: list[str] = []
+    res = evaluate(Recognizer.from_dir(out, snippets=3), parse_gesture_spec(f"folder:{root}"), progress=False,
+                   warn=warnings.append)
+    assert res["videos"] == 3 and len(res["failed"]) == 1 and res["failed"][0].endswith("v1.mp4")
+    assert any("truncated" in w and "counted as failed" in w for w in warnings)

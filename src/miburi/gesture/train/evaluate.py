@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.data.base import GestureDataset
-from miburi.gesture.data.video import TruncatedVideo, read_video
+from miburi.gesture.data.video import read_video
 from miburi.gesture.tsn.recognizer import Recognizer
 
 from .data import check_labels
@@ -116,13 +116,8 @@ def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
     t0 = time.perf_counter()
     try:
         frames = read_video(it.path)
-    except TruncatedVideo as exc:
-        if exc.partial is None or len(exc.partial) < 2:
-            warn(str(exc))
-            return {"clip_id": it.clip_id, "path": str(it.path), "failed": str(exc)}
-        frames = exc.partial
-    except DataError as exc:
-        warn(str(exc))
+    except DataError as exc:  # TruncatedVideo too: a part of a clip is another clip (as extract-flow counts it)
+        warn(f"{exc}; counted as failed")
         return {"clip_id": it.clip_id, "path": str(it.path), "failed": str(exc)}
     decode = time.perf_counter() - t0
     probs, sec = recognizer.predict(frames)
