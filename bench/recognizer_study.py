@@ -46,8 +46,8 @@ PRETRAIN = (f"miburi:{DATA}_seed100:all", "_s100")  # 40 more people (generator 
 # 48 more none clips of the protocol's 12 people (reps 5-8), kinds in turn: seed 0's 48 were drawn by chance
 # (6 scratches, 17 walks) and scratching the head is what the unseen people's none clips are mistaken for
 NEGATIVES = (f"miburi:{DATA}:train+miburi:{DATA}_negbal:all", "_plusnegbal")
-# and 48 of people talking with their hands (reps 9-12): motion that is no command, like real people's
-GESTICULATE = (f"miburi:{DATA}:train+miburi:{DATA}_negbal:all+miburi:{DATA}_neggest:all", "_plusneggest")
+# 48 of people talking with their hands (reps 9-12): motion that is no command, like real people's
+GESTICULATE = (f"miburi:{DATA}:train+miburi:{DATA}_neggest:all", "_plusgestonly")
 BASE = ["--backbone", "small", "--optimizer", "adam"]
 
 
@@ -57,8 +57,9 @@ class Run:
     flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
     data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only) | negatives | gesticulate
     flow: str = "dis"  # dis (DIS-medium) | dis-fast | exact
-    kind: str = "tsn"  # tsn | shipped | oracle
+    kind: str = "tsn"  # tsn | shipped | oracle | fusion
     base: str | None = None  # the run this one changes one lever of (its own paired test)
+    members: tuple[str, ...] = ()  # a fusion's runs (`miburi gesture fuse`, equal weights)
 
 
 RUNS: dict[str, Run] = {
@@ -122,10 +123,13 @@ RUNS: dict[str, Run] = {
                          "(data/miburi_v2_320_negbal: reps 5-8)",
                          BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
                          data="negatives", base="length-10"),
-    "negatives-gest": Run("negatives-bal with 48 more none clips of the same people talking with their hands "
+    "fusion-l10-ft": Run("late fusion of length-10 and scale-ft-l10 (`miburi gesture fuse`: class scores averaged; "
+                         "chosen on val among single runs and 2-member fusions, by accuracy then log-loss)",
+                         kind="fusion", members=("length-10", "scale-ft-l10"), base="length-10"),
+    "negatives-gest": Run("length-10 with 48 more none clips of the same people talking with their hands "
                           "(data/miburi_v2_320_neggest: reps 9-12, kind gesticulate)",
                           BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
-                          data="gesticulate", base="negatives-bal"),
+                          data="gesticulate", base="length-10"),
 }
 
 
@@ -142,11 +146,14 @@ def model_dir(run: str) -> Path:
 def train(run: str, threads: int) -> None:
     r = RUNS[run]
     out = model_dir(run)
+    if r.kind == "fusion" and not (out / "card.json").exists():
+        sh([".venv/bin/miburi", "gesture", "fuse", "--members", ",".join(str(model_dir(m)) for m in r.members),
+            "--out", str(out)], threads)
     if r.kind != "tsn" or (out / "card.json").exists():
         return
     spec, suffix = {"pretrain": PRETRAIN, "negatives": NEGATIVES, "gesticulate": GESTICULATE}.get(r.data, SETS["train"])
     if r.data in ("negatives", "gesticulate"):
-        joint_cache(CACHES[r.flow], ["", "_negbal"] + (["_neggest"] if r.data == "gesticulate" else []), suffix)
+        joint_cache(CACHES[r.flow], ["", "_negbal" if r.data == "negatives" else "_neggest"], suffix)
     resume = ["--resume"] if (out / "train" / "last.ckpt").exists() else []
     sh([".venv/bin/miburi", "gesture", "train", "--dataset", spec, "--flow", f"cache:{CACHES[r.flow]}{suffix}", *r.flags,
         "--out", str(out), "--quiet", *resume], threads)
@@ -183,7 +190,7 @@ def evaluate(run: str, threads: int) -> dict:
         res[name] = json.loads(out.read_text())
     for name, (spec, cache) in CAMERA_SETS.items():
         out = RUNS_DIR / run / "eval" / f"{name}.json"
-        if r.kind in ("tsn", "shipped") and r.flow == "dis" and not out.exists() and Path(ROOT / cache).is_dir():
+        if r.kind in ("tsn", "shipped", "fusion") and r.flow == "dis" and not out.exists() and Path(ROOT / cache).is_dir():
             sh([".venv/bin/miburi", "gesture", "eval", "--dataset", spec, "--checkpoint", str(model_dir(run)),
                 "--flow-cache", cache, "--json", str(out), "--quiet"], threads)
         if out.exists():
