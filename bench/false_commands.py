@@ -57,7 +57,7 @@ def commands_on(model: str | None, clip: Path, threads: int) -> dict:
             "commands": [{"t": m["t"], "gesture": m["gesture"], "confidence": m["confidence"]} for m in sent]}
 
 
-def measure(model: str | None, real: Path, threads: int) -> dict:
+def measure(model: str | None, real: Path, threads: int, name: str | None = None) -> dict:
     from miburi.flow.train.export import cpu_name
     from miburi.utils.atomic import atomic_write_text
 
@@ -66,7 +66,7 @@ def measure(model: str | None, real: Path, threads: int) -> dict:
     if not clips["real"]:
         raise SystemExit(f"{real}: no videos")
     sets = {k: [commands_on(model, c, threads) for c in v] for k, v in clips.items()}
-    name = Path(model).name if model else "gesture"
+    name = name or (Path(model).name if model else "gesture")
     rec = {"model": model or "models/gesture", "settings": "miburi run defaults", "sets": sets, "idle_script": IDLE,
            "date": dt.date.today().isoformat(), "machine": f"{cpu_name()}, {os.cpu_count()} cores"}
     RECORDS.mkdir(parents=True, exist_ok=True)
@@ -92,14 +92,14 @@ def report() -> str:
             s = r["sets"][k]
             n, mins = sum(len(c["commands"]) for c in s), sum(c["seconds"] or 0 for c in s) / 60
             cells.append((len(s), mins, n))
-        lines.append(f"| {r['model']} | {cells[0][0]}, {cells[0][1]:.1f} | {cells[0][2]} | {cells[1][1]:.1f} | {cells[1][2]} | "
+        lines.append(f"| {path.stem} (`{r['model']}`) | {cells[0][0]}, {cells[0][1]:.1f} | {cells[0][2]} | {cells[1][1]:.1f} | {cells[1][2]} | "
                      f"{r['date']}, {r['machine']} |")
     lines += ["", "Commands per clip (false, all of them):", ""]
     for path in sorted(RECORDS.glob("*.json")):
         r = json.loads(path.read_text())
         fired = [f"{Path(c['clip']).name}: " + ", ".join(f"{m['gesture']} ({m['confidence']:.2f})" for m in c["commands"])
                  for k in ("real", "idle") for c in r["sets"][k] if c["commands"]]
-        lines.append(f"- {r['model']}: " + ("; ".join(fired) if fired else "none"))
+        lines.append(f"- {path.stem}: " + ("; ".join(fired) if fired else "none"))
     text = "\n".join(lines) + "\n"
     atomic_write_text(REPORT, text)
     return text
@@ -109,12 +109,16 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--model", action="append", default=[], help="model folder (repeatable; default: the shipped one)")
     p.add_argument("--real", default=str(ROOT.parent / "shared" / "real"), help="folder of real clips (searched recursively)")
+    p.add_argument("--name", action="append", default=[], help="record name of each --model (default: its folder's name)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args(argv)
     if not a.report_only:
-        for model in a.model or [None]:
-            measure(model, Path(a.real), a.threads)
+        models = a.model or [None]
+        if a.name and len(a.name) != len(models):
+            raise SystemExit("--name: one per --model")
+        for model, name in zip(models, a.name or [None] * len(models)):
+            measure(model, Path(a.real), a.threads, name)
     print(report())
     return 0
 

@@ -39,4 +39,4 @@ def test_commands_on_real_clips_are_counted_and_reported(tmp_path, monkeypatch):
     assert [c["gesture"] for c in walker["commands"]] == ["on-the-right"] and walker["seconds"] > 3
     assert len(rec["sets"]["idle"]) == 3 and all(not c["commands"] for c in rec["sets"]["idle"])
     text = bench.report()
-    assert "| 1, 0.1 | 1 |" in text and "walker.mp4: on-the-right" in text
+    assert "| m (`" in text and "| 1, 0.1 | 1 |" in text and "walker.mp4: on-the-right" in text
