@@ -91,6 +91,12 @@ def _shipped() -> tuple[Path | None, dict | None, str | None]:
         return None, None, "no shipped gesture model"
     if not (d / "card.json").is_file():
         return None, None, f"{d} is a window model, not a TSN"
+    from miburi.gesture.tsn.fusion import is_fusion
+
+    if is_fusion(d):  # timed as its first member: the fusion runs each snippet through each member
+        import json
+
+        d = d / json.loads((d / "card.json").read_text())["members"][0]
     try:
         return d, read_card(d), None
     except MiburiError as exc:
