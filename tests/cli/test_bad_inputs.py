@@ -13,13 +13,28 @@ CASES = [
     (["data", "gestures", "--out", "{tmp}/big", "--size", "100000x100000"], "megapixels"),
     (["robot-sim", "--input", "{tmp}/bin.dat"], "not text"),
     (["flow", "infer", "--model", "flownets", "--width", "7", IMG, IMG, "--out", "{tmp}/x.flo"], "width must be in"),
+    (["flow", "infer", "--weights", "{tmp}/w.safetensors", IMG, IMG, "--out", "{tmp}/y.flo"], "must name a network"),
+    (["data", "export-flow", "--dataset", "miburi:{tmp}/gs", "--clip", "no/u01_r1", "--frame", "1", "--out", "{tmp}/f.flo"],
+     "not a miburi ground-truth file"),
 ]
+SHIPPED_FLOW = Path(__file__).resolve().parents[2] / "models" / "flow" / "flownets_w0.25_chairs-synth.safetensors"
 
 
-@pytest.mark.parametrize("argv, msg", CASES, ids=["out-is-a-file", "huge-size", "binary-input", "huge-width"])
+@pytest.mark.parametrize("argv, msg", CASES, ids=["out-is-a-file", "huge-size", "binary-input", "huge-width",
+                                                  "card-model-not-a-name", "empty-ground-truth"])
 def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
+    import shutil
+
     (tmp_path / "afile").write_text("x")
     (tmp_path / "bin.dat").write_bytes(bytes(range(128, 256)) * 8)
+    shutil.copyfile(SHIPPED_FLOW, tmp_path / "w.safetensors")
+    (tmp_path / "w.json").write_text('{"model": 5}')
+    gt = tmp_path / "gs" / "gt" / "no"
+    gt.mkdir(parents=True)
+    (gt / "u01_r1.npz").write_bytes(b"")  # a zero-byte ground truth
+    (tmp_path / "gs" / "annotations.csv").write_text(
+        "path,gesture,user,repetition,frames,fps,width,height,start_frame,end_frame\n"
+        "videos/no/u01_r1.mp4,no,1,1,10,30,64,48,1,9\n")
     argv = [a.format(tmp=tmp_path) for a in argv]
     proc = subprocess.run([sys.executable, "-m", "miburi", *argv], capture_output=True, text=True, timeout=120)
     err = proc.stderr.strip()

@@ -30,6 +30,10 @@ def read_card(weights: str | Path) -> dict:
         raise MiburiError(f"{path}: not a readable JSON model card ({exc})") from None
     if not isinstance(card, dict):
         raise MiburiError(f"{path}: model card must be a JSON object")
+    if card.get("model") is not None and not isinstance(card["model"], str):
+        raise MiburiError(f"{path}: \"model\" must name a network (a string), got {card['model']!r}")
+    if card.get("width") is not None and (isinstance(card["width"], bool) or not isinstance(card["width"], (int, float))):
+        raise MiburiError(f"{path}: \"width\" must be a number, got {card['width']!r}")
     return card
 
 

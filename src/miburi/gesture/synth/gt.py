@@ -73,8 +73,8 @@ class GroundTruth:
             self.camera = self._npz["camera"]
             self.person_labels = self._npz["person_labels"]
             self.meta = json.loads(self._npz["meta"].tobytes().decode())
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            raise DataError(f"{self.path}: not a miburi ground-truth file ({exc})") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # EOFError: an empty file
+            raise DataError(f"{self.path}: not a miburi ground-truth file ({type(exc).__name__}: {exc})") from None
         self.frames = int(self.affines.shape[0])
         self._lut = np.full(256, -1, np.int64)
         self._lut[self.label_ids] = np.arange(len(self.label_ids))
