@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from miburi.gesture import compare
 
-from .catalog import ALPHA, BNI, E2E, FT, LABEL, NETWORKS
+from .catalog import ALPHA, BNI, E2E, FT, LABEL, NETWORKS, V2
 from .quality import flow_epe
 from .timing import seconds, sitting
 
@@ -70,6 +70,11 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
 
     pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
          "dis-medium", "dis-fast", "the paper's thesis")
+    if f"dis-medium{V2}" in acc:
+        pair("the recognizer that fits (K=7 x 10 fields) beats TSN's K=3 x 5 over the same DIS-medium flow",
+             f"dis-medium{V2}", "dis-medium", "not in the paper")
+        pair("better flow, better gestures, with that recognizer: DIS-medium beats DIS-fast", f"dis-medium{V2}",
+             f"dis-fast{V2}", "the paper's thesis")
     if (rank := flow_accuracy_rank(rows)) is not None:
         out.append(rank)
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run
@@ -138,10 +143,10 @@ def flow_accuracy_rank(rows: list[dict]) -> str | None:
     from scipy.stats import spearmanr
 
     pts = [(r["flow_epe"]["epe_person"], r["unseen"]["accuracy"]) for r in rows  # one backbone: BN-Inception
-           if (r.get("flow_epe") or {}).get("epe_person") is not None and not r["row"].endswith(BNI)]  # rows repeat a flow
+           if (r.get("flow_epe") or {}).get("epe_person") is not None and not r["row"].endswith((BNI, V2))]  # rows repeat a flow
     if len(pts) < 4:
         return None
     rho, p = spearmanr(*zip(*pts))
     holds = "holds" if rho < 0 and p < ALPHA else "not shown"
-    return (f"- better flow, better gestures, across all {len(pts)} small-backbone TSN rows with a flow EPE: Spearman's rho between "
+    return (f"- better flow, better gestures, across all {len(pts)} small-backbone K=3 TSN rows with a flow EPE: Spearman's rho between "
             f"the flow's EPE on the person and unseen accuracy = {rho:.2f} (p = {p:.3f}) -> **{holds}**")

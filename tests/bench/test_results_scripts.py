@@ -136,7 +136,7 @@ def test_flow_epe_on_the_gestures_is_a_column_and_a_rank_finding(gesture, tmp_pa
     assert "| TSN / DIS-medium | 80.0 | 80.0 | 1.00 | 0.50 / 0.12 | – |" in md and "| TSN / TV-L1 | not run yet |" in md
     assert csv_text.splitlines()[0].split(",")[4:6] == ["flow_epe_person", "flow_epe"]
     out = "\n".join(gesture.findings(rows))
-    assert "across all 5 small-backbone TSN rows with a flow EPE: Spearman's rho between the flow's EPE on the person and " \
+    assert "across all 5 small-backbone K=3 TSN rows with a flow EPE: Spearman's rho between the flow's EPE on the person and " \
            "unseen accuracy = -1.00 (p = 0.000) -> **holds**" in out
     # which flow a row reads: its model folder's own network first (end-to-end rows changed it)
     runs = tmp_path / "runs"
