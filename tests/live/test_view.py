@@ -132,3 +132,32 @@ def test_kill_minus_nine_leaves_a_playable_recording(tmp_path):
         video = exc.partial
     assert video is not None and 15 <= len(video) < 180  # at least the first fragment (1 s at 15 fps), not the clip
     assert [p.name for p in saved.parent.iterdir()] == ["view.mp4"]
+
+
+def test_view_server_answers_local_names_only_and_drops_idle_connections():
+    """Issue 20 item 9: a page served under another host name (DNS rebinding) is refused, and a
+    connection that sends nothing is closed after the idle timeout instead of held forever."""
+    import socket
+
+    from miburi.live.view import ViewState
+    from miburi.live.webview import WebView
+
+    web = WebView(ViewState(classes=CLASSES), port=0, idle_timeout=0.5)
+    port = int(web.url.rsplit(":", 1)[1].strip("/"))
+
+    def get(host: str) -> bytes:
+        with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
+            s.sendall(f"GET / HTTP/1.0\r\nHost: {host}\r\n\r\n".encode())
+            return s.recv(64)
+
+    try:
+        assert get(f"127.0.0.1:{port}").startswith(b"HTTP/1.0 200")
+        assert get(f"localhost:{port}").startswith(b"HTTP/1.0 200")
+        assert get("evil.example").startswith(b"HTTP/1.0 403")
+        idle = socket.create_connection(("127.0.0.1", port), timeout=5)
+        t0 = time.monotonic()
+        assert idle.recv(64) == b""  # closed by the server, not by our 5 s timeout
+        assert time.monotonic() - t0 < 4
+        idle.close()
+    finally:
+        web.close()

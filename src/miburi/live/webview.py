@@ -26,8 +26,11 @@ document.getElementById('status').textContent=JSON.stringify(s,null,1)}),1000);
 </script></body></html>"""
 
 
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]")  # a page on another name is a DNS-rebinding attempt
+
+
 class WebView:
-    def __init__(self, state: ViewState, *, port: int = 0, fps: float = 10.0) -> None:
+    def __init__(self, state: ViewState, *, port: int = 0, fps: float = 10.0, idle_timeout: float = 10.0) -> None:
         self.state, self.fps = state, fps
         self._jpeg: bytes | None = None
         self._seq = 0
@@ -36,10 +39,17 @@ class WebView:
         view = self
 
         class Handler(http.server.BaseHTTPRequestHandler):
+            timeout = idle_timeout  # a connection that sends nothing (or stops reading) is closed, not kept forever
+
             def log_message(self, *args) -> None:
                 pass
 
             def do_GET(self) -> None:
+                host = (self.headers.get("Host") or "").strip().lower()
+                name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+                if name not in LOCAL_HOSTS:
+                    self.send_error(403, "the view answers requests to 127.0.0.1 or localhost only")
+                    return
                 if self.path in ("/", "/index.html"):
                     self._send(PAGE, "text/html; charset=utf-8")
                 elif self.path == "/status.json":
