@@ -56,3 +56,28 @@ def test_a_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path):
 def test_a_directory_is_refused(tmp_path):
     with pytest.raises(MiburiError, match="is a directory"):
         atomic_write_text(tmp_path, "x")
+
+
+def test_a_new_file_gets_the_umask_mode_and_an_existing_one_keeps_its_own(tmp_path):
+    """Issue 20 item 9: weights came out 0600 (safetensors creates its file so) beside 0644 cards."""
+    import os
+
+    import torch
+    from safetensors.torch import save_file
+
+    from miburi.utils.atomic import atomic_path
+
+    old = os.umask(0o022)
+    try:
+        new = tmp_path / "w.safetensors"
+        with atomic_path(new) as tmp:
+            save_file({"x": torch.zeros(2)}, str(tmp))
+        assert new.stat().st_mode & 0o777 == 0o644
+        kept = tmp_path / "k.safetensors"
+        kept.write_bytes(b"old")
+        kept.chmod(0o640)
+        with atomic_path(kept) as tmp:
+            save_file({"x": torch.zeros(2)}, str(tmp))
+        assert kept.stat().st_mode & 0o777 == 0o640
+    finally:
+        os.umask(old)

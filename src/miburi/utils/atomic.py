@@ -45,10 +45,26 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         else:
             with open(tmp, "rb+") as fh:  # flush to disk before the rename makes it visible
                 os.fsync(fh.fileno())
+            # the mode a plain open() would give (writers such as safetensors create 0600 files): an
+            # existing file keeps its own
+            os.chmod(tmp, path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~_umask())
             os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _umask() -> int:
+    """The process's umask, read without setting it where Linux allows (threads write files too)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
