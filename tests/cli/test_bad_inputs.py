@@ -14,6 +14,9 @@ CASES = [
     (["robot-sim", "--input", "{tmp}/bin.dat"], "not text"),
     (["flow", "infer", "--model", "flownets", "--width", "7", IMG, IMG, "--out", "{tmp}/x.flo"], "width must be in"),
     (["flow", "infer", "--weights", "{tmp}/w.safetensors", IMG, IMG, "--out", "{tmp}/y.flo"], "must name a network"),
+    (["flow", "infer", "--model", "flownets", "--width", "0.5", "--weights", "{tmp}/bare.safetensors", IMG, IMG,
+      "--out", "{tmp}/z.flo"], "weights do not fit flownets"),
+    (["flow", "infer", "--weights", "{tmp}/nan.safetensors", IMG, IMG, "--out", "{tmp}/n.flo"], "NaN or inf"),
     (["data", "export-flow", "--dataset", "miburi:{tmp}/gs", "--clip", "no/u01_r1", "--frame", "1", "--out", "{tmp}/f.flo"],
      "not a miburi ground-truth file"),
 ]
@@ -21,7 +24,8 @@ SHIPPED_FLOW = Path(__file__).resolve().parents[2] / "models" / "flow" / "flowne
 
 
 @pytest.mark.parametrize("argv, msg", CASES, ids=["out-is-a-file", "huge-size", "binary-input", "huge-width",
-                                                  "card-model-not-a-name", "empty-ground-truth"])
+                                                  "card-model-not-a-name", "weights-of-another-width", "nan-weights",
+                                                  "empty-ground-truth"])
 def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
     import shutil
 
@@ -29,6 +33,14 @@ def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
     (tmp_path / "bin.dat").write_bytes(bytes(range(128, 256)) * 8)
     shutil.copyfile(SHIPPED_FLOW, tmp_path / "w.safetensors")
     (tmp_path / "w.json").write_text('{"model": 5}')
+    shutil.copyfile(SHIPPED_FLOW, tmp_path / "bare.safetensors")  # width 0.25, no card beside it
+    from safetensors.torch import load_file, save_file
+
+    state = load_file(str(SHIPPED_FLOW))
+    first = next(iter(state))
+    state[first] = state[first].clone().fill_(float("nan"))
+    save_file(state, str(tmp_path / "nan.safetensors"))
+    shutil.copyfile(SHIPPED_FLOW.with_suffix(".json"), tmp_path / "nan.json")
     gt = tmp_path / "gs" / "gt" / "no"
     gt.mkdir(parents=True)
     (gt / "u01_r1.npz").write_bytes(b"")  # a zero-byte ground truth

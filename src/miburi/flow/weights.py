@@ -91,11 +91,17 @@ def load_state(path: str | Path) -> dict[str, torch.Tensor]:
 
 def load_into(model: nn.Module, path: str | Path) -> nn.Module:
     state = load_state(path)
-    missing, unexpected = model.load_state_dict(state, strict=False)
+    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:  # they would compute NaN flow, and every command downstream would be noise
+        raise MiburiError(f"{path}: {len(bad)} tensors hold NaN or inf (e.g. {bad[0]}); not usable weights")
+    name = f"{getattr(model, 'model_name', type(model).__name__)} (width {getattr(model, 'width', '?')})"
+    try:
+        missing, unexpected = model.load_state_dict(state, strict=False)
+    except RuntimeError as exc:  # a tensor of another shape: other width or another network
+        first = next((ln.strip() for ln in str(exc).splitlines() if "size mismatch" in ln), str(exc)[:160])
+        raise MiburiError(f"{path}: weights do not fit {name}: {first}") from None
     if missing or unexpected:
         sample = (list(missing) + list(unexpected))[:3]
-        raise MiburiError(
-            f"{path}: weights do not fit {getattr(model, 'model_name', type(model).__name__)} "
-            f"(width {getattr(model, 'width', '?')}): {len(missing)} missing, {len(unexpected)} unexpected keys, e.g. {sample}"
-        )
+        raise MiburiError(f"{path}: weights do not fit {name}: {len(missing)} missing, {len(unexpected)} unexpected keys, "
+                          f"e.g. {sample}")
     return model
