@@ -17,6 +17,8 @@ CASES = [
     (["flow", "infer", "--model", "flownets", "--width", "0.5", "--weights", "{tmp}/bare.safetensors", IMG, IMG,
       "--out", "{tmp}/z.flo"], "weights do not fit flownets"),
     (["flow", "infer", "--weights", "{tmp}/nan.safetensors", IMG, IMG, "--out", "{tmp}/n.flo"], "NaN or inf"),
+    (["flow", "infer", "--model", "flownets", "--width", "0.25", "{tmp}/one.png", "{tmp}/one.png", "--out", "{tmp}/o.flo"],
+     "at least 32x32"),
     (["data", "export-flow", "--dataset", "miburi:{tmp}/gs", "--clip", "no/u01_r1", "--frame", "1", "--out", "{tmp}/f.flo"],
      "not a miburi ground-truth file"),
 ]
@@ -25,6 +27,7 @@ SHIPPED_FLOW = Path(__file__).resolve().parents[2] / "models" / "flow" / "flowne
 
 @pytest.mark.parametrize("argv, msg", CASES, ids=["out-is-a-file", "huge-size", "binary-input", "huge-width",
                                                   "card-model-not-a-name", "weights-of-another-width", "nan-weights",
+                                                  "1x1-images",
                                                   "empty-ground-truth"])
 def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
     import shutil
@@ -33,6 +36,10 @@ def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
     (tmp_path / "bin.dat").write_bytes(bytes(range(128, 256)) * 8)
     shutil.copyfile(SHIPPED_FLOW, tmp_path / "w.safetensors")
     (tmp_path / "w.json").write_text('{"model": 5}')
+    import cv2
+    import numpy as np
+
+    cv2.imwrite(str(tmp_path / "one.png"), np.zeros((1, 1, 3), np.uint8))
     shutil.copyfile(SHIPPED_FLOW, tmp_path / "bare.safetensors")  # width 0.25, no card beside it
     from safetensors.torch import load_file, save_file
 

@@ -84,6 +84,8 @@ def cmd_infer(args) -> int:
     im1, im2 = io.read_image(args.img1), io.read_image(args.img2)
     if im1.shape != im2.shape:
         raise MiburiError(f"{args.img2}: size {im2.shape[1]}x{im2.shape[0]} differs from {args.img1} ({im1.shape[1]}x{im1.shape[0]})")
+    if min(im1.shape[:2]) < 32:  # below every network's coarsest level, and nothing DIS can track
+        raise MiburiError(f"{args.img1}: {im1.shape[1]}x{im1.shape[0]} is too small for flow; images must be at least 32x32")
     t0 = time.perf_counter()
     flow = estimate(method, im1, im2)
     seconds = time.perf_counter() - t0
