@@ -75,6 +75,8 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
              f"dis-medium{V2}", "dis-medium", "not in the paper")
         pair("better flow, better gestures, with that recognizer: DIS-medium beats DIS-fast", f"dis-medium{V2}",
              f"dis-fast{V2}", "the paper's thesis")
+        pair("what flow still costs it: the generator's exact flow beats DIS-medium", f"exact{V2}", f"dis-medium{V2}",
+             "the ceiling of TSN over flow")
     if (rank := flow_accuracy_rank(rows)) is not None:
         out.append(rank)
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run

@@ -61,7 +61,7 @@ def seconds(r: dict, common: tuple[str, str] | None) -> tuple[float | None, bool
     """(the table's seconds per video, whether from the common sitting): rows it did not reach
     (no model on that machine) keep their own run's timing."""
     if reads_exact(r["row"]):
-        return None, True  # flow read from the generator's ground truth: no runtime of a method
+        return None, False  # flow read from the generator's ground truth: no runtime of a method
     t = r.get("retimed")
     if common and t and (t["date"], t["machine"]) == common:
         return t["seconds_per_video"], True
