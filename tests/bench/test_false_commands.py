@@ -1,11 +1,11 @@
 """bench/false_commands.py: every command `miburi run` sends on a clip is counted, and the table
 adds them up per model."""
 
-import importlib.util
 import sys
 from pathlib import Path
 
 import torch
+from bench_scripts import load
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "live"))
@@ -15,16 +15,9 @@ from live_clips import CLASSES, FLOW_SIZE, STILL, HorizontalMotion, render, writ
 from miburi.live.recognizer import save_window_model  # noqa: E402
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("false_commands", REPO / "bench" / "false_commands.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_commands_on_real_clips_are_counted_and_reported(tmp_path, monkeypatch):
     torch.set_num_threads(1)
-    bench = _bench()
+    bench = load("false_commands")
     monkeypatch.setattr(bench, "ROOT", tmp_path)
     monkeypatch.setattr(bench, "RECORDS", tmp_path / "records")
     monkeypatch.setattr(bench, "REPORT", tmp_path / "report.md")

@@ -1,19 +1,13 @@
 """The recognizer study's report: records in, one table with paired tests against the shipped model."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
+
+from bench_scripts import load
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _study():
-    spec = importlib.util.spec_from_file_location("recognizer_study", REPO / "bench" / "recognizer_study.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["recognizer_study"] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def _record(run, right: int, n: int = 20) -> dict:
@@ -24,7 +18,7 @@ def _record(run, right: int, n: int = 20) -> dict:
 
 
 def test_report_tests_every_run_against_the_shipped_model_and_fills_results_md(tmp_path, monkeypatch):
-    study = _study()
+    study = load("recognizer_study")
     records = tmp_path / "records"
     records.mkdir()
     (records / "shipped.json").write_text(json.dumps(_record("shipped", 8)))

@@ -1,32 +1,25 @@
 """The results scripts' pure parts: the equal-budget step and the paper-claim verdicts."""
 
-import importlib.util
 import json
 import types
 from pathlib import Path
 
 import pytest
+from bench_scripts import load
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def flow():
-    return _load("results_flow")
+    return load("results_flow")
 
 
 @pytest.fixture(scope="module")
 def gesture():
     """The command and its parts (bench/table4) in one namespace; `.run` and `.timing` are the
     modules to monkeypatch (a part looks its helpers up in its own module)."""
-    command = _load("results_gesture")  # puts bench/ on sys.path
+    command = load("results_gesture")  # puts bench/ on sys.path
     import importlib
 
     parts = {m: importlib.import_module(f"table4.{m}") for m in

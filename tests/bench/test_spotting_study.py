@@ -1,11 +1,11 @@
 """The spotting study's replay: spotting over recorded window probabilities gives exactly the
 commands of the live run that recorded them, so settings can be tuned without the network."""
 
-import importlib.util
 import sys
 from pathlib import Path
 
 import torch
+from bench_scripts import load
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests" / "live"))
@@ -16,16 +16,9 @@ from miburi.gesture.synth.sequence import Scripted  # noqa: E402
 from miburi.live.recognizer import save_window_model  # noqa: E402
 
 
-def _study():
-    spec = importlib.util.spec_from_file_location("spotting_study", REPO / "bench" / "spotting_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_replay_gives_the_live_runs_commands_and_other_settings_change_them(tmp_path, monkeypatch):
     torch.set_num_threads(1)
-    study = _study()
+    study = load("spotting_study")
     monkeypatch.setattr(study, "SCENES_DIR", tmp_path / "spotting")
     model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE, snippets=10,
                               flow_method="dis-fast")

@@ -80,7 +80,7 @@ class SnippetRecognizer:
             from miburi.gesture.tsn.familiar import unfamiliar_probs
 
             self.last_distance = self.familiarity.distance(feature)
-            if self.familiarity.threshold is not None and self.last_distance > self.familiarity.threshold:
+            if self.familiarity.beyond(self.last_distance):
                 self.last_unfamiliar = True
                 return unfamiliar_probs(self.classes)
         return probs

@@ -17,7 +17,7 @@ from tqdm import tqdm
 from miburi.errors import MiburiError
 from miburi.gesture.layout import GESTURES, NEGATIVE, Annotation, check_gesture, video_path, write_annotations, write_tsn_lists
 from miburi.gesture.synth.clip import VERSION, ClipScene, ClipSpec
-from miburi.gesture.synth.gestures import ASKED_KINDS, NEGATIVE_KINDS
+from miburi.gesture.synth.gestures import KINDS
 from miburi.gesture.synth.gt import gt_path, save_gt
 from miburi.gesture.synth.video import VideoWriter, pick_codec
 from miburi.utils.atomic import atomic_path, atomic_write_text
@@ -55,9 +55,8 @@ def plan(opts: GenOptions) -> list[ClipSpec]:
     for g in opts.gestures:
         check_gesture(g, where="--gestures")
     for k in opts.negative_kinds or ():
-        if k not in NEGATIVE_KINDS + ASKED_KINDS:
-            raise MiburiError(f"unknown kind of none clip {k!r} in --negative-kinds; expected one of "
-                              f"{', '.join(NEGATIVE_KINDS + ASKED_KINDS)}")
+        if k not in KINDS:
+            raise MiburiError(f"unknown kind of none clip {k!r} in --negative-kinds; expected one of {', '.join(KINDS)}")
     if opts.first_rep < 1:
         raise MiburiError(f"--first-rep must be >= 1, got {opts.first_rep}")
     common = dict(seed=opts.seed, size=opts.size, fps=opts.fps, clean=opts.clean)

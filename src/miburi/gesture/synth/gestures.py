@@ -21,6 +21,7 @@ PI = np.pi
 NEGATIVE_KINDS = ("still", "walk", "scratch", "distractor")  # what a `none` clip draws by chance
 # only when asked for (--negative-kinds): adding it to the draw would change every existing set's clips
 ASKED_KINDS = ("gesticulate",)
+KINDS = NEGATIVE_KINDS + ASKED_KINDS  # every kind a `none` clip may be given
 HAND_OF = {"pick-bag": "fist", "drop-bag": "fist", "follow-me": "open", "stop-follow-me": "open",
            "bring-drink": "cup", "bring-food": "pinch", "on-the-left": "point", "on-the-right": "point",
            "yes": "thumb", "no": "open", "none": "relaxed"}

@@ -15,7 +15,7 @@ import numpy as np
 
 from miburi.gesture.synth.body import SIDES, BodyDims, Rig, forward
 from miburi.gesture.synth.figure import bag_track, person_tracks
-from miburi.gesture.synth.gestures import ASKED_KINDS, NEGATIVE_KINDS, Act, choreograph
+from miburi.gesture.synth.gestures import KINDS, NEGATIVE_KINDS, Act, choreograph
 from miburi.gesture.synth.people import Person, clip_streams, person_for_user
 
 # the parts whose joint a track follows (their matrices' origins), then tracked points
@@ -47,8 +47,8 @@ def perform(spec) -> Performance:
     dims = BodyDims.of(person, spec.size[1])
     negative = str(motion.choice(NEGATIVE_KINDS)) if spec.gesture == "none" else None
     if negative is not None and spec.negative is not None:  # drawn anyway: the rng stream stays put
-        if spec.negative not in NEGATIVE_KINDS + ASKED_KINDS:
-            raise ValueError(f"negative must be one of {NEGATIVE_KINDS + ASKED_KINDS}, got {spec.negative!r}")
+        if spec.negative not in KINDS:
+            raise ValueError(f"negative must be one of {KINDS}, got {spec.negative!r}")
         negative = spec.negative
     act = choreograph(spec.gesture, dims, person, motion, negative=negative)
     T = max(2, int(round(act.duration * spec.fps)))

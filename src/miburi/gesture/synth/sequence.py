@@ -13,7 +13,7 @@ from pathlib import Path
 
 from miburi.gesture.layout import GESTURES
 from miburi.gesture.synth.clip import ClipScene, ClipSpec
-from miburi.gesture.synth.gestures import ASKED_KINDS, NEGATIVE_KINDS
+from miburi.gesture.synth.gestures import KINDS
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,8 @@ def parse_script(text: str) -> list[tuple[str, str | None]]:
         name, _, kind = item.partition(":")
         if name != "none" and name not in GESTURES:
             raise ValueError(f"unknown gesture {name!r} in script; known: {', '.join(GESTURES)}, none[:kind]")
-        if kind and (name != "none" or kind not in NEGATIVE_KINDS + ASKED_KINDS):
-            raise ValueError(f"{item!r}: only none takes a kind ({', '.join(NEGATIVE_KINDS + ASKED_KINDS)})")
+        if kind and (name != "none" or kind not in KINDS):
+            raise ValueError(f"{item!r}: only none takes a kind ({', '.join(KINDS)})")
         out.append((name, kind or None))
     if not out:
         raise ValueError("empty script")

@@ -87,7 +87,7 @@ def check_cache(recognizer: Recognizer, dataset: GestureDataset, cache) -> None:
             raise MiburiError(f"{clip_dir(cache, it.clip_id)}: cache holds {have}, the model reads {want}")
 
 
-def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
+def predict_cached(recognizer: Recognizer, it, cache) -> tuple[np.ndarray, float]:
     """One video from the cache: the snippets `predict` would take, their flow read, not computed."""
     from miburi.gesture.flowcache import flow_length, read_flow_stacks
     from miburi.gesture.tsn.sampling import eval_offsets
@@ -95,7 +95,11 @@ def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
     n = flow_length(cache, it.clip_id)
     stacks = read_flow_stacks(cache, eval_offsets(n, recognizer.snippets, length=recognizer.length),
                               length=recognizer.length, clip_id=it.clip_id)
-    probs, sec = recognizer.predict_stacks(stacks)
+    return recognizer.predict_stacks(stacks)
+
+
+def _one_cached(recognizer: Recognizer, it, cache, label: int) -> dict:
+    probs, sec = predict_cached(recognizer, it, cache)
     return _scored(recognizer, it, label, probs, sec, 0.0)
 
 
@@ -164,7 +168,7 @@ def _familiarity(recognizer: Recognizer, ok: list[dict]) -> dict:
     dist = [r["distance"] for r in ok if "distance" in r]
     if fam is None or fam.threshold is None or not dist:
         return {}
-    return {"familiarity": {"threshold": fam.threshold, "unfamiliar": int(sum(d > fam.threshold for d in dist)),
+    return {"familiarity": {"threshold": fam.threshold, "unfamiliar": int(sum(fam.beyond(d) for d in dist)),
                             "max_distance": float(max(dist))}}
 
 

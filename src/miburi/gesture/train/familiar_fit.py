@@ -17,7 +17,7 @@ from miburi.gesture.tsn.modeldir import CARD
 from miburi.gesture.tsn.recognizer import Recognizer
 from miburi.utils.atomic import atomic_write_text
 
-from .evaluate import check_cache, check_classes
+from .evaluate import check_cache, check_classes, predict_cached
 
 
 def clip_features(recognizer: Recognizer, dataset: GestureDataset, *, cache=None, progress: bool = True,
@@ -25,8 +25,6 @@ def clip_features(recognizer: Recognizer, dataset: GestureDataset, *, cache=None
     """(N, D) window features of every clip (the snippets `predict` takes) and their labels
     among the model's classes; flow read from `cache` where given, else computed."""
     from miburi.gesture.data.video import read_video
-    from miburi.gesture.flowcache import flow_length, read_flow_stacks
-    from miburi.gesture.tsn.sampling import eval_offsets
 
     to_model = check_classes(recognizer, dataset, dataset.name)
     if cache is not None:
@@ -34,9 +32,7 @@ def clip_features(recognizer: Recognizer, dataset: GestureDataset, *, cache=None
     feats, labels = [], []
     for it in tqdm(dataset.items, unit="video", desc=desc, disable=not progress, dynamic_ncols=True):
         if cache is not None:
-            n = flow_length(cache, it.clip_id)
-            recognizer.predict_stacks(read_flow_stacks(cache, eval_offsets(n, recognizer.snippets, length=recognizer.length),
-                                                       length=recognizer.length, clip_id=it.clip_id))
+            predict_cached(recognizer, it, cache)
         else:
             recognizer.predict(read_video(it.path))
         feats.append(recognizer.last_feature)

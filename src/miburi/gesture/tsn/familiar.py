@@ -55,8 +55,12 @@ class Familiarity:
         d = np.einsum("ncd,de,nce->nc", diff, self.precision, diff).min(axis=1)
         return float(d[0]) if one else d
 
+    def beyond(self, distance: float) -> bool:
+        """Is a window this far unfamiliar? Never without a threshold (fitted, not calibrated)."""
+        return self.threshold is not None and distance > self.threshold
+
     def familiar(self, features: np.ndarray) -> bool:
-        return self.threshold is None or self.distance(features) <= self.threshold
+        return not self.beyond(self.distance(features))
 
     def save(self, folder: str | Path) -> Path:
         from safetensors.torch import save_file

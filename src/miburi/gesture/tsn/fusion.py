@@ -23,11 +23,10 @@ from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_write_text
 
 from .familiar import Familiarity
-from .modeldir import CARD
-from .recognizer import ClipScorer
+from .modeldir import CARD, read_card
+from .recognizer import ClipScorer, Recognizer
 
 FORMAT = "miburi-fusion/1"
-SHARED = ("classes", "length", "flow")  # what every member must agree on: one flow feeds them all
 
 
 def is_fusion(path: str | Path) -> bool:
@@ -44,9 +43,8 @@ def _flow_key(card: dict) -> dict:
 
 
 def save_fusion(out: str | Path, members: list[str | Path], weights: list[float] | None = None) -> dict:
-    """Copy the member folders into OUT/members/ and write the fusion card (last)."""
-    from .modeldir import read_card
-
+    """Copy the member folders into OUT/members/ and write the fusion card (last). Members must
+    read the same snippets of the same flow: one flow computation feeds them all."""
     if len(members) < 2:
         raise MiburiError(f"a fusion needs at least 2 members, got {len(members)}")
     weights = [1.0] * len(members) if weights is None else [float(w) for w in weights]
@@ -92,8 +90,6 @@ class FusedRecognizer(ClipScorer):
 
     @classmethod
     def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "FusedRecognizer":
-        from .recognizer import Recognizer
-
         d = Path(path)
         try:
             card = json.loads((d / CARD).read_text())
@@ -106,11 +102,10 @@ class FusedRecognizer(ClipScorer):
         if len(names) != len(weights) or len(names) < 2:
             raise MiburiError(f"{d / CARD}: {len(names)} members, {len(weights)} weights")
         members = [Recognizer.from_dir(d / n, with_flow=with_flow and i == 0, **kw) for i, n in enumerate(names)]
-        for n, m in zip(names[1:], members[1:]):
+        for n, m in zip(names, members):
             if m.classes != members[0].classes or m.length != members[0].length:
                 raise MiburiError(f"{d / n}: classes or snippet length differ from {d / names[0]}'s")
             m.familiarity = None  # the fusion has its own, over all members' features
-        members[0].familiarity = None
         return cls(members, weights, card, familiarity=Familiarity.load(d, card))
 
     def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
