@@ -1,7 +1,7 @@
 """Is a window like anything the model was trained on? Open-set rejection for a closed classifier.
 
 A softmax over the known classes must name one of them, and on motion unlike any training clip
-(real people walking, signing, talking on a phone) it does so at p 0.9-1.0. The TSN's own
+(real people walking, signing, talking on a phone) it often does so at p 0.9-1.0. The TSN's own
 features tell those windows apart: class-conditional Gaussians with one shared covariance
 (Lee et al., NeurIPS 2018, "a simple unified framework for detecting out-of-distribution
 samples") fitted on the training clips' snippet-averaged features; a window's familiarity is its
