@@ -9,11 +9,24 @@ from __future__ import annotations
 
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
+
+
+class StridedPointwise(nn.Conv2d):
+    """A 1x1 conv with stride s, computed as the stride-1 conv of every s-th pixel: the same
+    numbers and parameters, without oneDNN's AVX2 strided-1x1 backward-weights kernel, which
+    crashes (double free, or hangs on 2 threads) for channels-last fp32 inputs of fewer than 8
+    channels in torch 2.13 (the 6-channel image pair of every block network's first shortcut)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        sh, sw = self.stride
+        return F.conv2d(x[:, :, ::sh, ::sw], self.weight, self.bias, groups=self.groups)
 
 
 def _cbr(cin: int, cout: int, kernel: int, stride: int = 1, groups: int = 1, act: bool = True) -> nn.Sequential:
+    kind = StridedPointwise if kernel == 1 and stride > 1 else nn.Conv2d
     layers: list[nn.Module] = [
-        nn.Conv2d(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False),
+        kind(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False),
         nn.BatchNorm2d(cout),
     ]
     if act:

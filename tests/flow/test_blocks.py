@@ -1,0 +1,46 @@
+"""The block networks' strided 1x1 convs, which oneDNN's AVX2 kernel crashes on in training."""
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from miburi.flow.models.blocks import StridedPointwise
+
+# One training step of a block network in channels-last fp32 (what `miburi bench`'s training
+# section runs): on an AVX2 CPU without the fix it dies with "double free or corruption" (1 thread)
+# or hangs (2 threads) in jit_avx2_1x1_convolution_bwd_weights, so it runs in its own process.
+STEP = """
+import sys, torch
+from miburi.flow.models import create_model
+from miburi.flow.losses import multiscale_loss
+torch.set_num_threads(1)
+cl = torch.channels_last
+net = create_model(sys.argv[1], width=0.5).train().to(memory_format=cl)
+a, b = (torch.rand(1, 3, 96, 128).contiguous(memory_format=cl) for _ in range(2))
+multiscale_loss(net(a, b), torch.randn(1, 2, 96, 128), torch.ones(1, 96, 128))[0].backward()
+print("step done")
+"""
+
+
+@pytest.mark.parametrize("name", ["flownext32", "flownetinc"])
+def test_channels_last_fp32_training_step_of_block_networks_completes(name):
+    run = subprocess.run([sys.executable, "-c", STEP, name], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and "step done" in run.stdout, run.stderr[-500:]
+
+
+@pytest.mark.parametrize("groups", [1, 2])
+def test_strided_pointwise_is_the_strided_conv(groups):
+    torch.manual_seed(0)
+    ours = StridedPointwise(6, 8, 1, 2, groups=groups, bias=True)
+    ref = torch.nn.Conv2d(6, 8, 1, 2, groups=groups, bias=True)
+    ref.load_state_dict(ours.state_dict())
+    x = torch.randn(2, 6, 33, 40, requires_grad=True)
+    y_ours, y_ref = ours(x), ref(x)
+    assert y_ours.shape == y_ref.shape == (2, 8, 17, 20)
+    torch.testing.assert_close(y_ours, y_ref)
+    g = torch.randn_like(y_ref)
+    (ga,) = torch.autograd.grad(y_ours, x, g)
+    (gb,) = torch.autograd.grad(y_ref, x, g)
+    torch.testing.assert_close(ga, gb)
