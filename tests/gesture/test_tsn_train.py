@@ -456,6 +456,14 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     want = torch.softmax((0.25 * sa + 0.75 * sb).mean(dim=0), dim=-1).numpy()
     assert np.allclose(rec.predict_stacks(stacks)[0], want, atol=1e-5)
     assert rec.last_feature.shape == (2 * fa.shape[0],)  # familiarity reads every member's features
+    from miburi.live.recognizer import SnippetRecognizer, snippet_index
+
+    live = SnippetRecognizer.from_tsn(rec)  # a stream crops each field once, for both members
+    fields = stacks.reshape(-1, 2, *stacks.shape[-2:]).numpy()
+    index = torch.from_numpy(snippet_index(len(fields), 3, rec.length)).reshape(-1)
+    whole = rec.window_scores(torch.from_numpy(fields)[index].reshape(3, -1, *stacks.shape[-2:]))[0]
+    prepared = np.stack([live.prepare(f[None])[0] for f in fields])
+    assert np.allclose(live.predict_prepared(prepared), torch.softmax(whole.mean(0), -1).numpy(), atol=1e-5)
     report = tmp_path / "eval.json"
     spec, cache = f"folder:{cached / 'videos'}", str(cached / "cache")
     assert main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(fused), "--flow-cache", cache, "--snippets", "3",

@@ -29,24 +29,6 @@ SEED, USER = 7, 1
 FLOW_METHOD = "dis-medium"  # of the untrained stand-in for a missing shipped model
 
 
-class _Clocked(Stats):
-    """Stats that also note wall and process CPU time at the first and the latest frame, so the
-    rate and the CPU share cover streaming only."""
-
-    def __init__(self, **kw) -> None:
-        super().__init__(**kw)
-        self.first: tuple[float, float] | None = None
-        self.last: tuple[float, float] | None = None
-
-    def count(self, name: str, n: int = 1) -> None:
-        super().count(name, n)
-        if name == "frames":
-            now = (time.perf_counter(), time.process_time())
-            self.last = now
-            if self.first is None:
-                self.first = now
-
-
 def _model_dir(tmp: Path) -> tuple[Path, str]:
     from miburi.assets import shipped_gesture_model
 
@@ -83,25 +65,25 @@ def run(ctx: Context) -> dict:
         threads = torch.get_num_threads()
         args = LiveConfig(source=str(scene), realtime=True, model=str(model), threads=threads, **DEMO_SPOTTING)
         sink = DispatcherSink(Dispatcher())
-        stats = _Clocked(on_event=lambda m: ctx.log(f"  live: {m}"))
+        stats = Stats(on_event=lambda m: ctx.log(f"  live: {m}"))
         start = time.perf_counter()
         run_live(args, extra_sinks=[sink], stats=stats)
         total = time.perf_counter() - start
     snap = stats.snapshot()
-    frames = int(snap["counts"].get("frames", 0))
-    if stats.first is None or frames < 2 or stats.last[0] <= stats.first[0]:
+    streamed = stats.streaming()
+    if streamed is None:
         from miburi.errors import MiburiError
 
-        raise MiburiError(f"live bench: the pipeline processed {frames} frame(s) of {scene.name}; nothing to time")
-    wall = stats.last[0] - stats.first[0]
-    cpu = stats.last[1] - stats.first[1]
+        raise MiburiError(f"live bench: the pipeline processed {snap['counts'].get('frames', 0)} frame(s) of "
+                          f"{scene.name}; nothing to time")
+    frames, wall, cpu = streamed
     lat = sorted(float(m["latency_ms"]) for m in sink.messages)
     outcomes, stray = score(timeline, sink.messages, lookback=args.window)
     cores = int(ctx.env.get("cores") or 1)
     result = {
         "model": kind, "script": script, "size": f"{SIZE[0]}x{SIZE[1]}", "source_fps": FPS, "realtime": True,
         "frames": frames, "seconds": round(wall, 3), "fps": round((frames - 1) / wall, 2),
-        "setup_s": round(stats.first[0] - start, 3), "run_seconds": round(total, 3),
+        "setup_s": round(stats.first_frame[0] - start, 3), "run_seconds": round(total, 3),
         "commands": len(sink.messages), "latencies_ms": lat,
         "latency_ms_p50": round(statistics.median(lat), 1) if lat else None,
         "latency_ms_p95": round(percentile(lat, 0.95), 1) if lat else None,

@@ -93,17 +93,18 @@ def cmd_demo(args) -> int:
     wall = time.perf_counter() - t1
     outcomes, stray = score(timeline, robot.messages, lookback=run_args.window)
     snap = stats.snapshot()
-    _report(outcomes, stray, robot.messages, snap, wall)
+    _report(outcomes, stray, robot.messages, snap, wall, stats.streaming())
     report = {"script": [vars(s) for s in timeline], "commands": robot.messages,
               "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes], "stray": stray,
-              "stats": snap, "stream_seconds": wall}
+              "stats": snap, "stream_seconds": wall,
+              "streaming": dict(zip(("frames", "seconds", "cpu_seconds"), stats.streaming() or ()))}
     (out / "report.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
     print(f"wrote {scene}, {out / 'commands.jsonl'}, {out / 'report.json'}"
           + ("" if args.no_save else f", {out / 'annotated.mp4'}"))
     return status
 
 
-def _report(outcomes, stray, messages, snap, wall: float) -> None:
+def _report(outcomes, stray, messages, snap, wall: float, streamed) -> None:
     import numpy as np
 
     print("\nscript vs commands:")
@@ -115,11 +116,12 @@ def _report(outcomes, stray, messages, snap, wall: float) -> None:
         print(f"  {'(nothing)':<16} {m['window'][0]:5.1f}-{m['window'][1]:4.1f}s  {m['gesture']:<24}      -  stray command")
     ok = sum(o.correct for o in outcomes)
     print(f"  {ok}/{len(outcomes)} scripted actions handled correctly, {len(stray)} stray commands")
-    frames = snap["counts"].get("frames", 0)
     lat = [m["latency_ms"] for m in messages]
-    stages = snap["stages"]
-    timing = ", ".join(f"{k} {v['median_ms']:.1f} ms" for k, v in stages.items())
-    print(f"throughput: {frames} frames in {wall:.1f} s = {frames / wall:.1f} fps sustained; per stage (median): {timing}")
+    timing = ", ".join(f"{k} {v['median_ms']:.1f} ms" for k, v in snap["stages"].items())
+    if streamed is not None:  # first to last frame, as `miburi bench --sections live`: start-up is not streaming
+        frames, seconds, cpu = streamed
+        print(f"throughput: {frames} frames in {seconds:.1f} s of streaming = {(frames - 1) / seconds:.1f} fps sustained, "
+              f"{cpu / seconds:.2f} cores ({wall:.1f} s with start-up); per stage (median): {timing}")
     if lat:
         print(f"latency from a gesture's end (as spotted) to its command: p50 {np.median(lat):.0f} ms, "
               f"p95 {np.percentile(lat, 95):.0f} ms")

@@ -22,7 +22,7 @@ from miburi.flow.frames import pair_flow
 from miburi.gesture.data.video import resize_frame
 
 from .decisions import Decision, Spotter
-from .recognizer import WindowRecognizer
+from .recognizer import WindowRecognizer, prepared
 from .ring import FlowRing
 from .sources import Frame, FrameStream
 from .stats import Stats
@@ -62,6 +62,7 @@ class Pipeline:
         self.sync = (not stream.live and not stream.pace) if sync is None else sync
         self.on_decision, self.on_probs, self.on_frame = on_decision, on_probs, on_frame
         self.flow_size = tuple(recognizer.flow_size)
+        self._prepare, self._predict = prepared(recognizer)
         self.ring: FlowRing | None = None
         self.decisions: list[Decision] = []
         self._stop = threading.Event()
@@ -123,11 +124,14 @@ class Pipeline:
         return flow * np.float32(scale)
 
     def _push(self, frame: Frame, flow: np.ndarray, dt: float) -> None:
+        # the recogniser's per-field work (camera motion, crops) done once per field here, not
+        # once per window each field is in (~30 windows at the default hop)
+        field = self._prepare(flow[None])[0]
         if self.ring is None:
             fps = max(self.stream.fps or 30.0, 30.0)
-            self.ring = FlowRing(int(fps * 2 * self.cfg.window) + 8, flow.shape[1], flow.shape[2])
+            self.ring = FlowRing(int(fps * 2 * self.cfg.window) + 8, field.shape)
         wall = frame.t if self.sync else frame.wall  # a file read at its own pace: its clock is media time
-        self.ring.push(frame.t, wall, flow, motion_energy(flow, dt))
+        self.ring.push(frame.t, wall, field, motion_energy(flow, dt))
         with self._new:
             self._last = (frame.t, wall)
             self._new.notify_all()
@@ -165,7 +169,7 @@ class Pipeline:
             flows, _ = self.ring.window(t, self.cfg.window if start is None else t - start)
             if len(flows):
                 with self.stats.time("recognise"):
-                    probs = self.recognizer.predict(flows)
+                    probs = self._predict(flows)
                 self.stats.count("windows")
                 if getattr(self.recognizer, "last_unfamiliar", False):
                     self.stats.count("unfamiliar_windows")  # unlike every training clip: no gesture named

@@ -52,24 +52,49 @@ class SnippetRecognizer:
 
     def __init__(self, score: Callable[[torch.Tensor], torch.Tensor | tuple], classes: Sequence[str], *,
                  flow_size: tuple[int, int], length: int = 5, snippets: int = 5,
-                 flow: torch.nn.Module | None = None, spotting: dict | None = None, familiarity=None) -> None:
+                 flow: torch.nn.Module | None = None, spotting: dict | None = None, familiarity=None,
+                 fields: Callable[[np.ndarray], np.ndarray] | None = None,
+                 score_fields: Callable[[torch.Tensor], torch.Tensor | tuple] | None = None) -> None:
+        """`fields`, with `score_fields`: the scorer's per-field input work, (T,2,h,w) -> (T, ...),
+        split off so a stream does it once per field; `score_fields` takes (N, L, ...) of those."""
         if length < 1 or snippets < 1:
             raise MiburiError(f"length and snippets must be >= 1, got {length} and {snippets}")
+        if (fields is None) != (score_fields is None):
+            raise MiburiError("fields and score_fields go together")
         self.score, self.classes = score, tuple(classes)
+        self._fields, self._score_fields = fields, score_fields
         self.flow_size, self.length, self.snippets, self.flow = tuple(flow_size), length, snippets, flow
         self.spotting = dict(spotting or {})  # the model's operating point for live spotting (robot.app)
         self.familiarity = familiarity
         self.last_distance: float | None = None
         self.last_unfamiliar = False
 
-    def predict(self, flows: np.ndarray) -> np.ndarray:
-        if flows.ndim != 4 or flows.shape[1] != 2 or flows.shape[0] < 1:
-            raise MiburiError(f"a flow window must be (T>=1,2,H,W), got {tuple(flows.shape)}")
-        index = snippet_index(flows.shape[0], self.snippets, self.length)
-        x = torch.from_numpy(np.ascontiguousarray(flows[index.reshape(-1)], np.float32))
-        x = x.reshape(self.snippets, 2 * self.length, *flows.shape[2:])
+    def prepare(self, flows: np.ndarray) -> np.ndarray:
+        """(T,2,h,w) px -> what `predict_prepared` reads per field (the flow itself, or its crops)."""
+        _check_window(flows)
+        if self._fields is None:
+            return np.asarray(flows, np.float32)
         with torch.inference_mode():
-            out = self.score(x)
+            return np.ascontiguousarray(self._fields(flows), np.float32)
+
+    def predict(self, flows: np.ndarray) -> np.ndarray:
+        _check_window(flows)
+        return self.predict_prepared(self.prepare(flows)) if self._fields is not None else self._predict(flows)
+
+    def predict_prepared(self, fields: np.ndarray) -> np.ndarray:
+        """Probabilities of a window of `prepare`d fields (T, ...): the live pipeline's call."""
+        if self._fields is None:
+            return self.predict(fields)
+        if fields.ndim < 2 or fields.shape[0] < 1:
+            raise MiburiError(f"a window of prepared fields must be (T>=1, ...), got {tuple(fields.shape)}")
+        return self._predict(fields, self._score_fields)
+
+    def _predict(self, fields: np.ndarray, score_fields=None) -> np.ndarray:
+        index = snippet_index(fields.shape[0], self.snippets, self.length)
+        x = torch.from_numpy(np.ascontiguousarray(fields[index.reshape(-1)], np.float32))
+        x = x.reshape(self.snippets, self.length, *fields.shape[1:])
+        with torch.inference_mode():
+            out = score_fields(x) if score_fields is not None else self.score(x.reshape(self.snippets, -1, *x.shape[-2:]))
         logits, feature = out if isinstance(out, tuple) else (out, None)
         logits = logits.float().cpu()
         if logits.ndim != 2 or logits.shape[1] != len(self.classes):
@@ -87,14 +112,37 @@ class SnippetRecognizer:
 
     @classmethod
     def from_tsn(cls, rec) -> "SnippetRecognizer":
-        """Wrap a `miburi.gesture.tsn.recognizer.Recognizer`: its TSN, crops, snippet count,
-        flow size and flow method, with its own test transform — the live path feeds it exactly
-        what `miburi gesture eval` does, only from flow computed incrementally."""
+        """Wrap a `miburi.gesture.tsn.recognizer.Recognizer` (or a fusion): its TSN, crops, snippet
+        count, flow size and flow method, with its own test transform — the live path feeds it
+        exactly what `miburi gesture eval` does, only from flow computed incrementally. The
+        transform (camera motion, rescale, crops) is per field, so a stream does it once per field."""
         def score(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
             return rec.window_scores(x.to(rec.device))  # (N, C): each crop's snippets in order, bf16 inside; (D,)
 
+        def fields(flows: np.ndarray) -> np.ndarray:  # (T,2,h,w) -> (T, crops, 2, S, S)
+            return rec.test_input(torch.from_numpy(np.asarray(flows, np.float32)).to(rec.device)).transpose(0, 1).cpu().numpy()
+
+        def score_fields(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:  # (N, L, crops, 2, S, S)
+            n, length, crops = x.shape[:3]
+            return rec.crop_scores(x.permute(2, 0, 1, 3, 4, 5).reshape(crops, n, 2 * length, *x.shape[-2:]).to(rec.device))
+
+        split = getattr(rec, "input_key", None) is not None
         return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length, snippets=rec.snippets,
-                   flow=rec.flow, spotting=rec.card.get("spotting"), familiarity=rec.familiarity)
+                   flow=rec.flow, spotting=rec.card.get("spotting"), familiarity=rec.familiarity,
+                   fields=fields if split else None, score_fields=score_fields if split else None)
+
+
+def _check_window(flows: np.ndarray) -> None:
+    if flows.ndim != 4 or flows.shape[1] != 2 or flows.shape[0] < 1:
+        raise MiburiError(f"a flow window must be (T>=1,2,H,W), got {tuple(flows.shape)}")
+
+
+def prepared(recognizer) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """(prepare, predict) for a stream: a `SnippetRecognizer`'s per-field split, or, for any
+    other `WindowRecognizer`, the flow as it is and its `predict`."""
+    if isinstance(recognizer, SnippetRecognizer):
+        return recognizer.prepare, recognizer.predict_prepared
+    return (lambda flows: flows), recognizer.predict
 
 
 def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequence[str],

@@ -1,7 +1,8 @@
 """A pre-allocated ring of the most recent flow fields with their times and motion energy.
 
-Pre-allocated so a long run does no per-frame allocation of (2,h,w) arrays and memory stays
-flat; the recogniser copies its window out under the lock, so the flow thread can keep writing
+A field is whatever the recogniser keeps per frame pair: the (2,h,w) flow, or the crops its
+network reads (`SnippetRecognizer.prepare`). Pre-allocated so a long run does no per-frame
+allocation and memory stays flat; the recogniser copies its window out under the lock, so the flow thread can keep writing
 while a window is being classified.
 """
 
@@ -13,11 +14,11 @@ import numpy as np
 
 
 class FlowRing:
-    def __init__(self, capacity: int, height: int, width: int) -> None:
+    def __init__(self, capacity: int, shape: tuple[int, ...]) -> None:
         if capacity < 2:
             raise ValueError("ring capacity must be >= 2")
         self.capacity = capacity
-        self.flows = np.zeros((capacity, 2, height, width), np.float32)
+        self.flows = np.zeros((capacity, *shape), np.float32)
         self.t = np.zeros(capacity, np.float64)
         self.wall = np.zeros(capacity, np.float64)
         self.energy = np.zeros(capacity, np.float32)
@@ -25,7 +26,7 @@ class FlowRing:
         self._lock = threading.Lock()
 
     def push(self, t: float, wall: float, flow: np.ndarray, energy: float) -> None:
-        """`flow` (2,h,w) float32 in pixels, timestamped with the pair's second frame."""
+        """A field (float32, the ring's shape), timestamped with the pair's second frame."""
         with self._lock:
             i = self.total % self.capacity
             self.flows[i] = flow
@@ -55,7 +56,7 @@ class FlowRing:
             return self.t[idx].copy(), self.wall[idx].copy(), self.energy[idx].copy()
 
     def window(self, t_end: float, seconds: float) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of the flows (T,2,h,w) and times (T,) with t_end - seconds < t <= t_end."""
+        """Copies of the fields (T, ...) and times (T,) with t_end - seconds < t <= t_end."""
         with self._lock:
             idx = self._order()
             t = self.t[idx]

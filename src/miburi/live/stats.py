@@ -28,6 +28,10 @@ class Stats:
         self.keep = keep
         self.started = time.monotonic()
         self.events: collections.deque[str] = collections.deque(maxlen=50)
+        # (perf_counter, process CPU time) at the first and the latest frame: a rate and a CPU
+        # share over streaming alone, without model loading or start-up
+        self.first_frame: tuple[float, float] | None = None
+        self.last_frame: tuple[float, float] | None = None
 
     def add_time(self, stage: str, seconds: float) -> None:
         with self._lock:
@@ -46,6 +50,17 @@ class Stats:
     def count(self, name: str, n: int = 1) -> None:
         with self._lock:
             self.counts[name] += n
+            if name == "frames":
+                self.last_frame = (time.perf_counter(), time.process_time())
+                self.first_frame = self.first_frame or self.last_frame
+
+    def streaming(self) -> tuple[int, float, float] | None:
+        """(frames, wall s, CPU s) from the first frame to the latest; None before two frames."""
+        with self._lock:
+            first, last, frames = self.first_frame, self.last_frame, self.counts.get("frames", 0)
+        if first is None or frames < 2 or last[0] <= first[0]:
+            return None
+        return frames, last[0] - first[0], last[1] - first[1]
 
     def set_count(self, name: str, value: int) -> None:
         """For counters owned elsewhere (e.g. a queue's drop count): mirror the latest value."""

@@ -108,8 +108,28 @@ class FusedRecognizer(ClipScorer):
             m.familiarity = None  # the fusion has its own, over all members' features
         return cls(members, weights, card, familiarity=Familiarity.load(d, card))
 
+    @property
+    def input_key(self) -> tuple[int, int] | None:
+        """The members' shared input size and crops, or None where they differ."""
+        keys = {m.input_key for m in self.members}
+        return keys.pop() if len(keys) == 1 else None
+
+    def test_input(self, stacks: torch.Tensor) -> torch.Tensor:
+        if self.input_key is None:
+            raise MiburiError("the fused members crop differently: no one test input; use window_scores")
+        return self.members[0].test_input(stacks)
+
     def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
-        parts = [m.window_scores(stacks) for m in self.members]
+        inputs: dict[tuple, torch.Tensor] = {}  # members of one input size and crops see the same crops
+        for m in self.members:
+            if m.input_key not in inputs:
+                inputs[m.input_key] = m.test_input(stacks)
+        return self._fuse([m.crop_scores(inputs[m.input_key]) for m in self.members])
+
+    def crop_scores(self, x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
+        return self._fuse([m.crop_scores(x) for m in self.members])
+
+    def _fuse(self, parts: list[tuple[torch.Tensor, np.ndarray]]) -> tuple[torch.Tensor, np.ndarray]:
         scores = sum(float(w) * s for w, (s, _) in zip(self.weights, parts))
         return scores, np.concatenate([f for _, f in parts])
 

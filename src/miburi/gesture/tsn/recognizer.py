@@ -144,7 +144,19 @@ class Recognizer(ClipScorer):
     def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
         """(N, 2L, H, W) stacks -> per-snippet logits (N, C), averaged over crops, and the
         window's mean backbone feature (D,): the classifier's input and what familiarity reads."""
-        x = test_transform(stacks, self.input_size, crops=self.crops)  # (crops, N, 2L, S, S)
+        return self.crop_scores(self.test_input(stacks))
+
+    def test_input(self, stacks: torch.Tensor) -> torch.Tensor:
+        """(crops, N, 2L, S, S): camera motion removed, rescaled, cropped; a fusion whose members
+        share `input_key` computes it once (it is ~a third of a window's time on the CPU)."""
+        return test_transform(stacks, self.input_size, crops=self.crops)
+
+    @property
+    def input_key(self) -> tuple[int, int]:
+        return self.input_size, self.crops
+
+    @torch.no_grad()
+    def crop_scores(self, x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
         with self._autocast():
             feats, scores = self.tsn.snippet_features_and_scores(x)  # each crop's N snippets in order
         return scores.float().mean(dim=0), feats.float().mean(dim=(0, 1)).cpu().numpy()
