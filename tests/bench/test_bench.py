@@ -165,13 +165,17 @@ def test_recognition_uses_the_shipped_tsn_for_every_flow(monkeypatch, tmp_path):
     from miburi.gesture.tsn.model import TSN
     from miburi.gesture.tsn.modeldir import save_model_dir
 
-    ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium"])
-    card = {**recognition.untrained_card("dis-medium"), "flow": {"method": "dis-medium", "size": [64, 48], "pool": 1}}
-    save_model_dir(tmp_path / "models" / "gesture", TSN(len(card["classes"]), backbone="small"), card)
+    ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium"], quick=False, models=[])
+    card = {**recognition.untrained_card("dis-medium"), "flow": {"method": "dis-medium", "size": [64, 48], "pool": 1},
+            "segments": 7, "length": 10}  # the shipped recipe's snippets, not the untrained stand-in's 5 fields
+    save_model_dir(tmp_path / "models" / "gesture", TSN(len(card["classes"]), backbone="small", segments=7, length=10),
+                   card)
     monkeypatch.setenv("MIBURI_MODELS", str(tmp_path / "models"))
     rows = recognition.run(ctx)
     assert [(r["pipeline"], r["tsn"], r["flow_weights"], r["flow_size"], r["pool"]) for r in rows] == [
-        ("tsn/dis-medium", "shipped", None, "64x48", 1), ("tsn/flownets@0.25", "shipped", "untrained", "64x48", 1)]
+        ("tsn/dis-medium", "shipped", None, "64x48", 1), ("tsn-bninception/dis-medium", "untrained", None, "64x48", 1),
+        ("tsn/flownets@0.25", "shipped", "untrained", "64x48", 1)]
+    assert not [r for r in rows if "error" in r]  # the paper's backbone reads the shipped model's 20-channel stacks
     assert "TSN untrained" not in recognition.markdown(rows, ctx)
 
 

@@ -142,7 +142,9 @@ def _bninception(name: str, width: float | None, shipped):
 
     rec, _, net = _recognizer(name, width, shipped)
     card = {**rec.card, "backbone": "bninception", "input_size": 224}
-    return Recognizer(TSN(len(card["classes"]), backbone="bninception"), rec.flow, card), "untrained", net
+    tsn = TSN(len(card["classes"]), backbone="bninception", segments=int(card.get("segments", 3)),
+              length=int(card["length"]))  # the shipped model's snippets: a length-10 model stacks 20 channels
+    return Recognizer(tsn, rec.flow, card), "untrained", net
 
 
 def _row(ctx: Context, clip: np.ndarray, name: str, width: float | None, shipped, backbone: str = "small") -> dict:
