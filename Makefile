@@ -38,7 +38,7 @@ lint: $(STAMP)
 clean:
 	rm -rf out .pytest_cache
 
-# Every speed figure of docs/performance.md (< 15 min on this 2-core machine; --quick < 2 min)
+# Every speed figure of docs/performance.md (~20 min on the 2-core EPYC; --quick ~2 min)
 bench: $(STAMP)
 	$(BIN)/miburi bench --json out/bench/bench.json --md out/bench/bench.md \
 	  --accuracy docs/results_flow_epe.json --plot out/bench/speed_accuracy.png

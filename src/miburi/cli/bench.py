@@ -11,16 +11,16 @@ from miburi.errors import MiburiError
 def register(sub) -> None:
     p = sub.add_parser("bench", help="measure the machine's ceilings and every flow path on it",
                        description="Measures (never asserts) ceilings, flow-network and classical-flow latency, "
-                                   "training throughput and the deployed network's profile. Default run < 15 min "
-                                   "on 2 cores, --quick < 2 min.")
-    p.add_argument("--quick", action="store_true", help="small run (< 2 min): the deployed network at 320x240, all sections")
+                                   "training throughput and the deployed network's profile. Default run ~20 min "
+                                   "on 2 cores, --quick ~2 min.")
+    p.add_argument("--quick", action="store_true", help="small run (~2 min): the deployed network at 320x240, all sections")
     p.add_argument("--json", metavar="F", help="write all results as JSON")
     p.add_argument("--md", metavar="F", help="also write the Markdown report to F (always printed)")
     p.add_argument("--models", help="'all' or NAME[@WIDTH],... (default flownets,attflownext32 at --widths)")
-    p.add_argument("--zoo", help="other networks timed in one config (bf16 eager): 'all' (default: the whole zoo "
+    p.add_argument("--zoo", help="other networks timed in one config (bf16 eager, fp32 on a CPU without bf16): 'all' (default: the whole zoo "
                    "at width 1 and the deployed width), 'none', or NAME[@WIDTH],...")
     p.add_argument("--zoo-sizes", help="sizes the zoo is timed at: WxH,... or 'all' (= --sizes; default 320x240, "
-                   "which keeps the default run under 15 min here)")
+                   "which keeps the default run at ~20 min here)")
     p.add_argument("--widths", default="1.0,0.5", help="widths for --models given without @ (default 1.0,0.5)")
     p.add_argument("--deployed", default="attflownext32@0.5", help="the deployed network NAME@WIDTH, always "
                    "benchmarked and profiled (default attflownext32@0.5)")
