@@ -79,7 +79,41 @@ def read_card(path: str | Path) -> dict:
     for key in ("classes", "backbone", "segments", "length", "input_size", "flow"):
         if key not in card:
             raise MiburiError(f"{p}: model card lacks {key!r}")
+    problem = card_problem(card)
+    if problem:
+        raise MiburiError(f"{p}: {problem}")
     return card
+
+
+def _count(v, low: int, high: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
+
+
+def card_problem(card: dict) -> str | None:
+    """What makes a card unusable, said before anything is built from it (a hand-edited or
+    corrupted card must not surface as a shape error deep in torch or OpenCV)."""
+    classes = card["classes"]
+    if not isinstance(classes, list) or not all(isinstance(c, str) and c for c in classes):
+        return f"classes must be a list of names, got {classes!r}"
+    if len(classes) < 2 or len(set(classes)) != len(classes):
+        return f"classes must be 2 or more distinct names, got {classes}"
+    if not isinstance(card["backbone"], str):
+        return f"backbone must be a name, got {card['backbone']!r}"
+    for key, high in (("segments", 64), ("length", 64), ("input_size", 1024)):
+        if not _count(card[key], 1, high):
+            return f"{key} must be a whole number in 1..{high}, got {card[key]!r}"
+    if "test_snippets" in card and not _count(card["test_snippets"], 1, 1000):
+        return f"test_snippets must be a whole number in 1..1000, got {card['test_snippets']!r}"
+    flow = card["flow"]
+    if not isinstance(flow, dict) or not isinstance(flow.get("method"), str):
+        return f"flow must be an object naming its method, got {flow!r}"
+    size = flow.get("size")
+    if not (isinstance(size, list) and len(size) == 2 and all(_count(v, 8, 4096) for v in size)):
+        return f"flow.size must be [W, H] of 8..4096 px, got {size!r}"
+    pool = flow.get("pool", 1)
+    if not (pool is None or _count(pool, 1, 16)) or size[0] % (pool or 1) or size[1] % (pool or 1):
+        return f"flow.pool must be a whole number in 1..16 dividing flow.size {size}, got {pool!r}"
+    return None
 
 
 def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
@@ -89,7 +123,12 @@ def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
     card = card or read_card(d)
     tsn = TSN(len(card["classes"]), backbone=card["backbone"], segments=int(card["segments"]),
               length=int(card["length"]), consensus=card.get("consensus", "avg"))
-    missing, unexpected = tsn.load_state_dict(load_state(d / MODEL), strict=False)
+    try:
+        missing, unexpected = tsn.load_state_dict(load_state(d / MODEL), strict=False)
+    except RuntimeError as exc:  # a tensor of another shape: the card's classes, length or backbone are not the weights'
+        first = str(exc).split("\n\t")[1] if "\n\t" in str(exc) else str(exc)
+        raise MiburiError(f"{d / MODEL}: weights do not fit a {card['backbone']} TSN with {len(card['classes'])} "
+                          f"classes and length {card['length']} ({first.strip()[:200]})") from None
     if missing or unexpected:
         raise MiburiError(f"{d / MODEL}: weights do not fit a {card['backbone']} TSN with {len(card['classes'])} "
                           f"classes ({len(missing)} missing, {len(unexpected)} unexpected keys)")
