@@ -14,7 +14,8 @@ from miburi.flow.warp import backward_warp
 
 H, W = 96, 128
 SHIFTS = [(2.0, -1.0), (-1.0, 1.5)]  # (u, v) per batch element, pixels
-EPE_LIMIT = {"tvl1": 0.5, "tvl1-fast": 0.5, "farneback": 0.5, "dis-medium": 0.5, "dis-fast": 1.0, "dis-ultrafast": 1.0}
+EPE_LIMIT = {"tvl1": 0.5, "tvl1-fast": 0.5, "farneback": 0.5, "dis-medium": 0.5, "dis-fast": 1.0, "dis-ultrafast": 1.0,
+             "dis-medium-novr": 1.0, "dis-medium-s4": 1.0}
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,8 @@ def pair():
 
 def test_registry():
     names = list_classical()
-    assert names == ["tvl1", "tvl1-fast", "farneback", "dis-ultrafast", "dis-fast", "dis-medium", "zero"]
+    assert names == ["tvl1", "tvl1-fast", "farneback", "dis-ultrafast", "dis-fast", "dis-medium", "dis-medium-novr",
+                     "dis-medium-s4", "zero"]
     with pytest.raises(MiburiError) as ei:
         create_classical("raft")
     assert "raft" in str(ei.value) and all(n in str(ei.value) for n in names)
@@ -96,3 +98,14 @@ def test_dis_results_do_not_depend_on_what_ran_before():
     tiny = rng.integers(0, 255, (24, 32, 3), dtype=np.uint8)
     method(to(tiny), to(tiny))
     assert torch.equal(method(to(a), to(b))["flow"], before)
+
+
+def test_dis_variants_are_their_own_solvers(pair):
+    """The medium variants set their parameters on their own instances: each gives its own field,
+    and dis-medium's is unchanged by having run them."""
+    img1, img2 = pair
+    medium = create_classical("dis-medium")(img1, img2)["flow"]
+    novr = create_classical("dis-medium-novr")(img1, img2)["flow"]
+    s4 = create_classical("dis-medium-s4")(img1, img2)["flow"]
+    assert not torch.equal(novr, medium) and not torch.equal(s4, novr)
+    assert torch.equal(create_classical("dis-medium")(img1, img2)["flow"], medium)

@@ -24,9 +24,14 @@ from miburi.errors import MiburiError
 # the values of OpenCV's own sample and most tutorials
 _FARNEBACK = dict(pyr_scale=0.5, levels=3, winsize=15, iterations=3, poly_n=5, poly_sigma=1.2, flags=0)
 _DIS_PRESETS = {
-    "dis-ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
-    "dis-fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-    "dis-medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+    "dis-ultrafast": (cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, {}),
+    "dis-fast": (cv2.DISOPTICAL_FLOW_PRESET_FAST, {}),
+    "dis-medium": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {}),
+    # DIS-medium's patch search without its variational refinement (0.6x the time here), and with
+    # sparser patches too (0.45x): the cheaper points between medium and fast, for the
+    # per-clip budget of docs/performance.md
+    "dis-medium-novr": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0}),
+    "dis-medium-s4": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0, "PatchStride": 4}),
 }
 
 
@@ -99,18 +104,20 @@ def _farneback(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 _LOCAL = threading.local()  # per-thread solver instances: OpenCV's are not thread-safe
 
 
-def _dis(preset: int) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def _dis(preset: int, settings: dict[str, int]) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     def run(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # a reused instance keeps its pyramid buffers: 12 ms instead of 21 ms per 320x240 pair
         # here. One instance per frame size: on a frame too small for its patch size and scales,
         # calc() shrinks them for good, so an instance shared across sizes would change later
         # results. calc() is given no initial flow, so nothing else carries over between pairs.
         cache = _LOCAL.__dict__.setdefault("dis", {})
-        key = (preset, a.shape)
+        key = (preset, tuple(sorted(settings.items())), a.shape)
         if key not in cache:
             if len(cache) >= 8:  # data sets of many sizes: keep the newest few
                 cache.pop(next(iter(cache)))
             cache[key] = cv2.DISOpticalFlow_create(preset)
+            for name, value in settings.items():
+                getattr(cache[key], f"set{name}")(value)
         return cache[key].calc(a, b, None)
     return run
 
@@ -123,7 +130,7 @@ _REGISTRY: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
     "tvl1": _tvl1(0.01),
     "tvl1-fast": _tvl1(TVL1_FAST_EPSILON),
     "farneback": _farneback,
-    **{name: _dis(preset) for name, preset in _DIS_PRESETS.items()},
+    **{name: _dis(preset, settings) for name, (preset, settings) in _DIS_PRESETS.items()},
     "zero": _zero,
 }
 
