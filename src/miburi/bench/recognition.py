@@ -21,7 +21,7 @@ from .timing import measure
 CLIP_SIZE = (640, 480)  # (W, H) of the decoded clip
 CLIP_FRAMES = 120  # 4 s at 30 fps
 CLIP_FPS = 30.0
-CLASSICAL = ("dis-fast", "dis-medium", "tvl1")  # those also in the config's `classical` are timed
+CLASSICAL = ("dis-fast", "dis-medium", "dis-medium-novr", "dis-medium-s4", "tvl1")  # those also in the config's `classical` are timed
 SLOW = "tvl1"  # ~3 min per clip on 2 cores: one run, none in quick mode
 # the untrained stand-in for a missing shipped model: the shipped architecture's card
 FLOW_SIZE = (320, 240)
