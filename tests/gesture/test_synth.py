@@ -140,6 +140,10 @@ def test_export_flow_cli(root, tmp_path, capsys):
     assert main(["data", "export-flow", "--dataset", f"miburi:{root}", "--clip", "pick-bag/u02_r1",
                  "--frame", "20", "--out", str(flo), "--mask", str(mask)]) == 0
     assert np.array_equal(read_flo(flo), load_flow(root, "pick-bag/u02_r1", 20))
+    flo.unlink()  # the other commands' spec with a split names the same set
+    assert main(["data", "export-flow", "--dataset", f"miburi:{root}:all", "--clip", "pick-bag/u02_r1",
+                 "--frame", "20", "--out", str(flo)]) == 0
+    assert np.array_equal(read_flo(flo), load_flow(root, "pick-bag/u02_r1", 20))
     m = read_image(mask)[..., 0] > 127
     assert np.array_equal(m, load_person_mask(root, "pick-bag/u02_r1", 20)) and m.any()
     last = GroundTruth.of(root, "pick-bag/u02_r1").frames

@@ -70,14 +70,16 @@ def cmd_gestures(args) -> int:
 
 
 def dataset_root(spec: str) -> str:
-    """'miburi:ROOT' or a bare ROOT -> ROOT; other kinds are not gesture sets."""
+    """'miburi:ROOT[:split]' or a bare ROOT -> ROOT (a clip is named whole, so a split suffix, as
+    the other commands take, says nothing here); other kinds are not gesture sets."""
     from miburi.errors import MiburiError
 
     kind, sep, rest = spec.partition(":")
     if sep and len(kind) > 1:  # not a Windows drive letter
         if kind != "miburi":
             raise MiburiError(f"--dataset {spec!r}: export-flow reads generated gesture sets (miburi:ROOT)")
-        return rest
+        root, colon, split = rest.rpartition(":")
+        return root if colon and split in ("train", "test", "all") else rest
     return spec
 
 
