@@ -11,6 +11,8 @@ import json
 import sys
 import time
 
+from miburi.cli.args import positive_float
+
 
 def register(sub) -> None:
     p = sub.add_parser("robot-sim", help="simulate the robot's side of the gesture dialogue",
@@ -21,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("--node", default="miburi_robot_sim", help="ROS node name")
     p.add_argument("--pending-timeout", type=float, default=30.0, metavar="S",
                    help="forget an unconfirmed request after S seconds (default 30)")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds (ROS input)")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="stop after S seconds (ROS input)")
     p.add_argument("--state", action="store_true", help="print the robot state after every command")
     p.set_defaults(func=cmd_robot_sim)
 
