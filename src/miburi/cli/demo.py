@@ -61,6 +61,10 @@ def cmd_demo(args) -> int:
         print("no shipped gesture model (models/gesture); showing the flow demo instead", file=sys.stderr)
         args.size, args.seed, args.out = "512x384", 2024, str(Path(args.out) / "flow")
         return flow_demo(args)
+    if args.model is not None:  # before the scene is rendered: a wrong folder should not cost a render
+        from miburi.live.recognizer import check_model_dir
+
+        check_model_dir(args.model)
     size = parse_size(args.size)
     try:
         script = parse_script(args.script)

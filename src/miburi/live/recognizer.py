@@ -212,13 +212,19 @@ def _load_window(path: Path) -> SnippetRecognizer:
     return SnippetRecognizer(score, classes, flow_size=(int(w), int(h)), length=length, snippets=snippets, flow=flow)
 
 
+def check_model_dir(path: str | Path) -> Path:
+    """`path` if it holds a card `load_recognizer` reads, else the error it would give."""
+    path = Path(path)
+    if not ((path / WINDOW_CARD).is_file() or (path / "card.json").is_file()):
+        raise MiburiError(f"{path}: not a gesture model folder (no card.json or {WINDOW_CARD})")
+    return path
+
+
 def load_recognizer(path: str | Path, **tsn_kw) -> SnippetRecognizer:
     """A TSN model folder (card.json) or an exported window model (recognizer.json)."""
-    path = Path(path)
+    path = check_model_dir(path)
     if (path / WINDOW_CARD).is_file():
         return _load_window(path)
-    if (path / "card.json").is_file():
-        from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.recognizer import Recognizer
 
-        return SnippetRecognizer.from_tsn(Recognizer.from_dir(path, **tsn_kw))
-    raise MiburiError(f"{path}: not a gesture model folder (no card.json or {WINDOW_CARD})")
+    return SnippetRecognizer.from_tsn(Recognizer.from_dir(path, **tsn_kw))
