@@ -100,6 +100,26 @@ def test_miburi_protocol_split(tmp_path, annotate):
     assert len(parse_gesture_spec(f"miburi:{tmp_path}:test")) == 2
 
 
+def test_leave_people_out_split_holds_the_named_users_out(tmp_path):
+    rows = make_miburi(tmp_path, annotate=True)
+    for g in ("pick-bag", "yes"):  # a second and a third person
+        for user in (2, 3):
+            rel = f"videos/{g}/u{user:02d}_r1.mp4"
+            write_clip(tmp_path / rel, n=4, seed=user)
+            rows.append(Annotation(rel, g, user, 1, 4, 25.0, 64, 48, 1, 4))
+    write_annotations(tmp_path, rows)
+    test = parse_gesture_spec(f"miburi:{tmp_path}:test@users=3,2")
+    train = parse_gesture_spec(f"miburi:{tmp_path}:train@users=2,3")
+    assert sorted(i.clip_id for i in test.items) == ["pick-bag/u02_r1", "pick-bag/u03_r1", "yes/u02_r1", "yes/u03_r1"]
+    assert {i.clip_id.split("/u")[1][:2] for i in train.items} == {"01"} and len(train) == 8  # all of user 1's reps
+    assert not {i.clip_id for i in test.items} & {i.clip_id for i in train.items}
+    assert train.classes == test.classes
+    for bad, msg in (("test@users=9", "no clips of user"), ("test@users=a", "users are numbers"),
+                     ("all@users=2", "train@users"), ("test@users=", "users are numbers")):
+        with pytest.raises(MiburiError, match=msg):
+            parse_gesture_spec(f"miburi:{tmp_path}:{bad}")
+
+
 def test_every_kth_video_spreads_over_the_classes_where_head_takes_one(tmp_path):
     make_miburi(tmp_path, annotate=True)
     everything = load_miburi(tmp_path)

@@ -29,6 +29,32 @@ from miburi.gesture.layout import (
 from .base import GestureDataset, VideoItem, require_dir
 
 SPLITS = ("train", "test", "all")
+BY_USERS = "@users="  # 'test@users=3,4': the people held out; 'train@users=3,4': everyone else
+
+
+def parse_split(option: str) -> tuple[str, tuple[int, ...] | None]:
+    """'train'|'test'|'all' (the paper's repetition protocol) or 'train|test@users=U,...'
+    (leave-people-out: the listed people test, the others train) -> (split, held-out users)."""
+    split, at, users = option.partition(BY_USERS)
+    if not at:
+        if option not in SPLITS:
+            raise MiburiError(f"MIBURI split must be one of {', '.join(SPLITS)} or train|test{BY_USERS}U,..., "
+                              f"got {option!r}")
+        return option, None
+    if split not in ("train", "test"):
+        raise MiburiError(f"MIBURI split {option!r}: train{BY_USERS}... or test{BY_USERS}..., not {split!r}")
+    try:
+        held = tuple(sorted({int(u) for u in users.split(",")}))
+    except ValueError:
+        raise MiburiError(f"MIBURI split {option!r}: users are numbers, e.g. test{BY_USERS}3,4") from None
+    if not held or min(held) < 1:
+        raise MiburiError(f"MIBURI split {option!r}: users are numbers >= 1, e.g. test{BY_USERS}3,4")
+    return split, held
+
+
+def is_split(option: str) -> bool:
+    """Looks like a split (a malformed users list is then `parse_split`'s error to explain)."""
+    return option in SPLITS or BY_USERS in option
 
 
 def _check_folders(root: Path) -> None:
@@ -53,9 +79,10 @@ def _clips(root: Path) -> tuple[list[tuple[ClipId, Path]], dict[str, dict]]:
 
 
 def load_miburi(root: str | os.PathLike, split: str = "all", *, test_reps=TEST_REPS) -> GestureDataset:
-    """Videos of `split` ('train' = repetitions 1-3, 'test' = repetition 4, or 'all')."""
-    if split not in SPLITS:
-        raise MiburiError(f"MIBURI split must be one of {', '.join(SPLITS)}, got {split!r}")
+    """Videos of `split`: 'train' = repetitions 1-3, 'test' = repetition 4, 'all'; or, to know how
+    a model does on a person it has not seen, 'test@users=3,4' = those people's clips and
+    'train@users=3,4' = everyone else's."""
+    split_name, held = parse_split(split)
     root = require_dir(Path(root), "a MIBURI root (videos/ and annotations.csv)")
     _check_folders(root)
     clips, meta = _clips(root)
@@ -67,9 +94,18 @@ def load_miburi(root: str | os.PathLike, split: str = "all", *, test_reps=TEST_R
             raise DataError(f"{path}: clip {clip} appears twice (also {seen[str(clip)]})")
         seen[str(clip)] = path
     classes = list(GESTURES) + ([NEGATIVE] if any(c.gesture == NEGATIVE for c, _ in clips) else [])
-    chosen = [(c, p) for c, p in clips if split == "all" or split_of(c.rep, test_reps=test_reps) == split]
+    if held is None:
+        chosen = [(c, p) for c, p in clips if split == "all" or split_of(c.rep, test_reps=test_reps) == split]
+        rule = f"test = repetitions {', '.join(map(str, test_reps))}"
+    else:
+        users = sorted({c.user for c, _ in clips})
+        unknown = [u for u in held if u not in users]
+        if unknown:
+            raise DataError(f"{root}: no clips of user(s) {', '.join(map(str, unknown))} (it has {', '.join(map(str, users))})")
+        chosen = [(c, p) for c, p in clips if (c.user in held) == (split_name == "test")]
+        rule = f"test = users {', '.join(map(str, held))}"
     if not chosen:
-        raise DataError(f"{root}: no {split} videos (test = repetitions {', '.join(map(str, test_reps))})")
+        raise DataError(f"{root}: no {split} videos ({rule})")
     items = [VideoItem(p, classes.index(c.gesture), str(c)) for c, p in
              sorted(chosen, key=lambda cp: (CLASSES.index(cp[0].gesture), cp[0].user, cp[0].rep))]
     return GestureDataset(f"miburi:{root}:{split}", classes, items,

@@ -1,6 +1,7 @@
 """Gesture data sets named on the command line: ``KIND:ROOT[:OPTION]``, summed with '+'.
 
-``miburi:ROOT[:train|test|all]`` (default all), ``isogd:ROOT:train|valid|test``,
+``miburi:ROOT[:train|test|all]`` (default all; ``:train@users=3,4`` / ``:test@users=3,4`` hold
+people 3 and 4 out instead of repetition 4), ``isogd:ROOT:train|valid|test``,
 ``ucf:ROOT:train|test|LISTFILE``, ``folder:ROOT``. One string names what to extract, train or
 evaluate on, the same way `miburi flow` names flow data sets.
 """
@@ -16,11 +17,12 @@ from .folder import load_folder
 from .isogd import SPLITS as ISOGD_SPLITS
 from .isogd import load_isogd
 from .miburi import SPLITS as MIBURI_SPLITS
+from .miburi import is_split as is_miburi_split
 from .miburi import load_miburi
 from .ucf import load_ucf
 
-SPEC_HELP = ("miburi:ROOT[:train|test|all], isogd:ROOT:train|valid|test, ucf:ROOT:train|test|LISTFILE, "
-             "folder:ROOT; join several with '+'")
+SPEC_HELP = ("miburi:ROOT[:train|test|all|train@users=U,..|test@users=U,..], isogd:ROOT:train|valid|test, "
+             "ucf:ROOT:train|test|LISTFILE, folder:ROOT; join several with '+'")
 # kind -> (loader, allowed options (None = any text), default option (None = required, "" = takes none))
 KINDS = {
     "miburi": (load_miburi, MIBURI_SPLITS, "all"),
@@ -38,7 +40,7 @@ def _parse_term(term: str) -> GestureDataset:
     head, colon, tail = rest.rpartition(":")
     if default == "":
         return loader(rest)
-    if colon and head and (options is None or tail in options):
+    if colon and head and (options is None or tail in options or (kind == "miburi" and is_miburi_split(tail))):
         root, option = head, tail
     elif colon and head and Path(head).is_dir():
         raise MiburiError(f"gesture data spec {term!r}: unknown {kind} option {tail!r} "
