@@ -27,9 +27,9 @@ _DIS_PRESETS = {
     "dis-ultrafast": (cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, {}),
     "dis-fast": (cv2.DISOPTICAL_FLOW_PRESET_FAST, {}),
     "dis-medium": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {}),
-    # DIS-medium's patch search without its variational refinement (0.6x the time here), and with
-    # sparser patches too (0.45x): the cheaper points between medium and fast, for the
-    # per-clip budget of docs/performance.md
+    # DIS-medium's patch search without its variational refinement, and with sparser patches too:
+    # the cheaper points between medium and fast for the per-clip budget (timed and scored in
+    # docs/performance.md)
     "dis-medium-novr": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0}),
     "dis-medium-s4": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0, "PatchStride": 4}),
 }
