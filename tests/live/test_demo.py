@@ -28,7 +28,9 @@ def test_demo_runs_the_script_through_the_live_pipeline(tmp_path, capsys):
     assert "script vs commands" in text and "fps sustained" in text
     report = json.loads((out / "report.json").read_text())
     assert [o["expected"] for o in report["outcomes"]] == ["yes", "none"]
-    assert all(m["gesture"] in CLASSES for m in report["commands"])
+    sent = [json.loads(line)["gesture"] for line in (out / "commands.jsonl").read_text().splitlines()]
+    assert sent == [m["gesture"] for m in report["commands"]]  # the robot got what the sink wrote, in order
+    assert set(sent) <= set(CLASSES)
     assert report["stats"]["counts"]["frames"] > 60
     assert (out / "scene.mp4").stat().st_size > 0 and (out / "annotated.mp4").stat().st_size > 0
     assert len((out / "commands.jsonl").read_text().splitlines()) == len(report["commands"])

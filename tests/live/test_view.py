@@ -45,6 +45,7 @@ def test_show_and_save(tmp_path):
                              "--realtime", "--show", str(port), "--save", str(saved)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}/"
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
@@ -60,24 +61,28 @@ def test_show_and_save(tmp_path):
         assert frame.shape[1] == 640 and frame.shape[0] % 2 == 0
         parts = _mjpeg_parts(base + "stream.mjpg", 2)
         assert all(p.shape == frame.shape for p in parts)
-        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-        if chromium is None:
-            pytest.skip("chromium not installed: page checked over HTTP only (apt-get install chromium)")
-        shot = tmp_path / "shot.png"
-        subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
-                        "--virtual-time-budget=2000", f"--screenshot={shot}", base],
-                       capture_output=True, timeout=60, check=True)
-        img = cv2.imread(str(shot))
-        assert img.shape[:2] == (600, 700)
-        page = img[5, 5].astype(int)  # the page background (#181818)
-        body = img[80:280, 30:330].astype(int)  # where the live frame is drawn
-        assert abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
+        if chromium is not None:  # the rendered page; without a browser it is checked over HTTP only
+            _check_rendered_page(chromium, base, tmp_path / "shot.png")
     finally:
         out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert json.loads(out.splitlines()[0])["gesture"] == "on-the-right"
     video = read_video(saved)
     assert video.shape[1:] == frame.shape and 50 <= len(video) <= 60
+    if chromium is None:  # after every other check has run, say what was not checked
+        pytest.skip("chromium not installed: page checked over HTTP only (apt-get install chromium)")
+
+
+def _check_rendered_page(chromium: str, base: str, shot) -> None:
+    """The page as a browser draws it: the dark page with the live frame on it."""
+    subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
+                    "--virtual-time-budget=2000", f"--screenshot={shot}", base],
+                   capture_output=True, timeout=60, check=True)
+    img = cv2.imread(str(shot))
+    assert img.shape[:2] == (600, 700)
+    page = img[5, 5].astype(int)  # the page background (#181818)
+    body = img[80:280, 30:330].astype(int)  # where the live frame is drawn
+    assert abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
 
 
 def test_sigterm_finalises_the_recording_as_ctrl_c_does(tmp_path):
