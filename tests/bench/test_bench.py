@@ -141,6 +141,7 @@ def test_recognition_quick_skips_tvl1_and_says_so(monkeypatch, tmp_path):
     assert "skipped in quick mode" in text and "no speed ratio" in text
 
 
+@pytest.mark.slow
 def test_live_streams_a_scene_through_miburi_run(monkeypatch, tmp_path):
     from miburi.bench import live
 

@@ -4,6 +4,7 @@ adds them up per model."""
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 from bench_scripts import load
 
@@ -15,6 +16,7 @@ from live_clips import CLASSES, FLOW_SIZE, STILL, HorizontalMotion, render, writ
 from miburi.live.recognizer import save_window_model  # noqa: E402
 
 
+@pytest.mark.slow
 def test_commands_on_real_clips_are_counted_and_reported(tmp_path, monkeypatch):
     torch.set_num_threads(1)
     bench = load("false_commands")

@@ -249,6 +249,7 @@ def test_workers_shard_the_extraction_and_run_both_evaluations_at_once(gesture, 
     assert batches == []
 
 
+@pytest.mark.slow
 def test_side_by_side_commands_all_run_and_a_failure_names_its_command(gesture, tmp_path):
     ok = ["--version"]
     gesture.miburi_side_by_side([ok, ok], log=tmp_path / "log")

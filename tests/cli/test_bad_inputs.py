@@ -29,6 +29,7 @@ SHIPPED_FLOW = Path(__file__).resolve().parents[2] / "models" / "flow" / "flowne
                                                   "card-model-not-a-name", "weights-of-another-width", "nan-weights",
                                                   "1x1-images",
                                                   "empty-ground-truth"])
+@pytest.mark.slow
 def test_bad_input_is_a_clear_error_and_exit_2(tmp_path, argv, msg):
     import shutil
 

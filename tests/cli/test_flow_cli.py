@@ -133,6 +133,7 @@ def test_weights_that_are_a_pickle_are_refused(tmp_path, capsys):
     assert code == 2 and "w.pt" in err
 
 
+@pytest.mark.slow
 def test_no_traceback_from_the_real_command(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "miburi", "flow", "infer", "--model", "zero", str(tmp_path / "missing.png"), "x.png"],

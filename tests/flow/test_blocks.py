@@ -24,6 +24,7 @@ print("step done")
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["flownext32", "flownetinc"])
 def test_channels_last_fp32_training_step_of_block_networks_completes(name):
     run = subprocess.run([sys.executable, "-c", STEP, name], capture_output=True, text=True, timeout=120)

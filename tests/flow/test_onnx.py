@@ -32,6 +32,7 @@ def test_export_cli_writes_a_file_matching_pytorch_within_1e_4(tmp_path, capsys)
     assert relative_error(run_session(session(out), x1, x2), ref) < 1e-4
 
 
+@pytest.mark.slow
 def test_onnxruntime_backend_matches_pytorch_within_1e_4():
     model = create_model("attflownext32", width=0.25).eval()
     x1, x2 = _pair(75, 100, seed=1)  # odd size: padding and attention resize are in the graph

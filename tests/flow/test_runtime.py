@@ -67,6 +67,7 @@ def test_flownets_flops_at_384x512_are_31_6_gflop():
     assert abs(count_flops(create_model("flownets"), height=384, width=512) / 1e9 - 31.6) < 0.02 * 31.6
 
 
+@pytest.mark.slow
 def test_compiled_path_equals_eager():
     model = create_model("flownets", width=0.25).eval()
     x1, x2 = _pair()

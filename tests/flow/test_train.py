@@ -74,6 +74,7 @@ def fixed_batch_loss(model, chairs):
         return float(multiscale_loss(model.eval()(img1, img2), flow, valid)[0])
 
 
+@pytest.mark.slow
 def test_fifty_steps_lower_the_loss_and_skip_the_bad_sample(trained, chairs):
     from miburi.flow.models import create_model
 
@@ -139,6 +140,7 @@ def test_init_fine_tunes_from_weights_whose_card_names_the_network(trained, chai
     assert "none.safetensors: --init weights not found" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_kill_minus_nine_then_resume_continues_at_the_checkpoint_step(chairs, tmp_path):
     out = tmp_path / "killed"
     argv = ["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
@@ -259,6 +261,7 @@ def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():
     torch.testing.assert_close(got, net[0].weight.grad, rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_two_ddp_ranks_on_the_cpu_train_the_same_weights_as_one_device(tmp_path):
     """DDP (gloo, two CPU processes) splits each global batch across ranks; every rank draws the
     global batch's augmentation and keeps its share, so the run is one device's run."""

@@ -129,6 +129,7 @@ def test_fisher_vector_matches_direct_formulas():
     assert not normalise(fisher_vector(np.zeros((0, d)), w, mu, var)).any()
 
 
+@pytest.mark.slow
 def test_pipeline_classifies_blob_directions(tmp_path, capsys):
     for split, seeds in (("train", range(4)), ("test", range(10, 12))):
         for name, direction in (("left", -1), ("right", 1)):

@@ -86,6 +86,7 @@ def _cached_accuracy(model_dir: Path, root: Path) -> float:
     return correct / n
 
 
+@pytest.mark.slow
 def test_training_on_cached_flow_beats_chance_and_resumes(cached, tmp_path):
     out = tmp_path / "model"
     card = train(_cfg(cached, out))
@@ -104,6 +105,7 @@ def test_training_on_cached_flow_beats_chance_and_resumes(cached, tmp_path):
     assert (out / "model.safetensors").stat().st_size + (out / "card.json").stat().st_size < 20e6
 
 
+@pytest.mark.slow
 def test_a_paused_and_resumed_run_is_bit_identical_to_an_uninterrupted_one(cached, tmp_path):
     """Issue 20 item 5: data, augmentation and dropout are keyed by the step, so pausing (or a
     kill) and --resume give the uninterrupted run's weights, and each step is logged once. The
@@ -324,6 +326,7 @@ def test_gt_cache_holds_the_exact_flow_at_the_cache_size(generated, tmp_path):
     assert gtcache_main(["--dataset", f"miburi:{generated}", "--size", "32x32", "--out", str(out), "--quiet"]) == 0
 
 
+@pytest.mark.slow
 def test_end_to_end_backward_through_a_bn_block_network_from_decoded_frames(tmp_path):
     """Decoded frames arrive as channels-last views; backward through FlowNeXt on them segfaulted
     (torch 2.13, CPU), killing `--end-to-end` at its first step. A subprocess, so a crash fails here."""
@@ -439,6 +442,7 @@ def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, caps
     assert "one per --fit" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path, capsys):
     from miburi.gesture.flowcache import read_flow_stacks
     from miburi.gesture.tsn.recognizer import Recognizer

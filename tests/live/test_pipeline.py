@@ -59,6 +59,7 @@ def test_two_gestures_two_commands_each_from_its_own_window(clips, recognizer):
     assert [(d.kind, d.gesture) for d in ds] == [("command", "on-the-right"), ("command", "on-the-left")]
 
 
+@pytest.mark.slow
 def test_realtime_is_camera_like_and_stale_commands_are_dropped(clips, recognizer):
     ds, pipe = run(clips["right"], recognizer, realtime=True, max_latency=0.05)
     assert [(d.kind, d.gesture) for d in ds] == [("stale", "on-the-right")]
@@ -74,6 +75,7 @@ class _Slow(SnippetRecognizer):
         return super().predict(flows)
 
 
+@pytest.mark.slow
 def test_a_file_gives_the_same_commands_however_slow_the_machine(clips, recognizer):
     slow = _Slow(HorizontalMotion(), CLASSES, flow_size=FLOW_SIZE, snippets=5)
     fast_ds, _ = run(clips["both"], recognizer, max_latency=0.7)

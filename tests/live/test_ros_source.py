@@ -57,6 +57,7 @@ PUBLISHER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_ros_image_topic_with_a_stall(ros_master):
     pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], stderr=subprocess.DEVNULL)
     stats = Stats()

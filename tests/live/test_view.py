@@ -36,6 +36,7 @@ def _mjpeg_parts(url: str, n: int) -> list[np.ndarray]:
         return out
 
 
+@pytest.mark.slow
 def test_show_and_save(tmp_path):
     clip = write_video(tmp_path / "right.mp4", render(RIGHT))
     model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
@@ -85,6 +86,7 @@ def _check_rendered_page(chromium: str, base: str, shot) -> None:
     assert abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
 
 
+@pytest.mark.slow
 def test_sigterm_finalises_the_recording_as_ctrl_c_does(tmp_path):
     """systemd and roslaunch stop nodes with SIGTERM: what was recorded is a playable file, and
     no hidden temp file is left beside it."""
@@ -109,6 +111,7 @@ def test_sigterm_finalises_the_recording_as_ctrl_c_does(tmp_path):
     assert [p.name for p in saved.parent.iterdir()] == ["view.mp4"]
 
 
+@pytest.mark.slow
 def test_kill_minus_nine_leaves_a_playable_recording(tmp_path):
     """Issue 20 item 4: --save writes a fragmented MP4 in place, so a run killed outright keeps
     all but its last second, playable, and no hidden temp file."""
