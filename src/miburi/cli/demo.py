@@ -97,11 +97,12 @@ def cmd_demo(args) -> int:
     wall = time.perf_counter() - t1
     outcomes, stray = score(timeline, robot.messages, lookback=run_args.window)
     snap = stats.snapshot()
-    _report(outcomes, stray, robot.messages, snap, wall, stats.streaming())
+    streamed = stats.streaming()
+    _report(outcomes, stray, robot.messages, snap, wall, streamed)
     report = {"script": [vars(s) for s in timeline], "commands": robot.messages,
               "outcomes": [dict(vars(o), verdict=o.verdict) for o in outcomes], "stray": stray,
               "stats": snap, "stream_seconds": wall,
-              "streaming": dict(zip(("frames", "seconds", "cpu_seconds"), stats.streaming() or ()))}
+              "streaming": dict(zip(("frames", "seconds", "cpu_seconds"), streamed or ()))}
     (out / "report.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
     print(f"wrote {scene}, {out / 'commands.jsonl'}, {out / 'report.json'}"
           + ("" if args.no_save else f", {out / 'annotated.mp4'}"))

@@ -78,23 +78,20 @@ class SnippetRecognizer:
             return np.ascontiguousarray(self._fields(flows), np.float32)
 
     def predict(self, flows: np.ndarray) -> np.ndarray:
-        _check_window(flows)
-        return self.predict_prepared(self.prepare(flows)) if self._fields is not None else self._predict(flows)
+        return self.predict_prepared(self.prepare(flows))
 
     def predict_prepared(self, fields: np.ndarray) -> np.ndarray:
         """Probabilities of a window of `prepare`d fields (T, ...): the live pipeline's call."""
-        if self._fields is None:
-            return self.predict(fields)
         if fields.ndim < 2 or fields.shape[0] < 1:
             raise MiburiError(f"a window of prepared fields must be (T>=1, ...), got {tuple(fields.shape)}")
-        return self._predict(fields, self._score_fields)
-
-    def _predict(self, fields: np.ndarray, score_fields=None) -> np.ndarray:
         index = snippet_index(fields.shape[0], self.snippets, self.length)
         x = torch.from_numpy(np.ascontiguousarray(fields[index.reshape(-1)], np.float32))
         x = x.reshape(self.snippets, self.length, *fields.shape[1:])
         with torch.inference_mode():
-            out = score_fields(x) if score_fields is not None else self.score(x.reshape(self.snippets, -1, *x.shape[-2:]))
+            if self._score_fields is not None:
+                out = self._score_fields(x)
+            else:  # raw flow: (N, 2L, H, W) stacks, x/y interleaved
+                out = self.score(x.reshape(self.snippets, -1, *x.shape[-2:]))
         logits, feature = out if isinstance(out, tuple) else (out, None)
         logits = logits.float().cpu()
         if logits.ndim != 2 or logits.shape[1] != len(self.classes):
