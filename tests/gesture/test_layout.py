@@ -45,7 +45,7 @@ def test_clip_ids_round_trip_and_tolerate_paths():
     assert video_path("/r", "yes/u03_r1").as_posix() == "/r/videos/yes/u03_r1.mp4"
 
 
-@pytest.mark.parametrize("bad", ["pickbag/u01_r1", "yes/01_r1", "yes", "yes/u01"])
+@pytest.mark.parametrize("bad", ["Pick-Bag/u01_r1", "-x/u01_r1", "yes/01_r1", "yes", "yes/u01"])
 def test_bad_clip_ids_name_the_value(bad):
     with pytest.raises(MiburiError, match=bad.split("/")[0]):
         parse_clip_id(bad)
@@ -64,17 +64,18 @@ def test_annotations_round_trip_sorted_and_atomic(tmp_path):
 def test_unknown_gesture_in_annotations_is_named(tmp_path):
     write_annotations(tmp_path, _rows(gestures=("yes",), users=(1,), reps=(1,)))
     p = tmp_path / "annotations.csv"
-    p.write_text(p.read_text().replace(",yes,", ",wave,"))
-    with pytest.raises(MiburiError, match="wave"):
+    p.write_text(p.read_text().replace(",yes,", ",Wave Hello,"))
+    with pytest.raises(MiburiError, match="bad gesture name 'Wave Hello' in .*annotations.csv:2"):
         read_annotations(tmp_path)
 
 
-def test_unknown_gesture_folder_is_named(tmp_path):
-    (tmp_path / "videos" / "yes").mkdir(parents=True)
-    (tmp_path / "videos" / "yes" / "u01_r1.mp4").write_bytes(b"")
-    assert [str(c) for c, _ in scan_videos(tmp_path)] == ["yes/u01_r1"]
-    (tmp_path / "videos" / "dance").mkdir()
-    with pytest.raises(MiburiError, match="dance"):
+def test_bad_gesture_folder_is_named(tmp_path):
+    for g in ("yes", "dance-2"):  # a class of one's own is a class like the paper's
+        (tmp_path / "videos" / g).mkdir(parents=True)
+        (tmp_path / "videos" / g / "u01_r1.mp4").write_bytes(b"")
+    assert [str(c) for c, _ in scan_videos(tmp_path)] == ["dance-2/u01_r1", "yes/u01_r1"]
+    (tmp_path / "videos" / "Dance_3").mkdir()
+    with pytest.raises(MiburiError, match="bad gesture name 'Dance_3'.*lowercase letters, digits and '-'"):
         scan_videos(tmp_path)
 
 

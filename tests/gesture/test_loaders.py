@@ -133,10 +133,27 @@ def test_every_kth_video_spreads_over_the_classes_where_head_takes_one(tmp_path)
         everything.every(0)
 
 
+def test_miburi_takes_its_classes_from_the_set(tmp_path):
+    for g in ("wave", "none", "come-here"):  # a team's own vocabulary, no classInd.txt yet
+        for u in (1, 2):
+            write_clip(tmp_path / f"videos/{g}/u{u:02d}_r1.mp4", n=2)
+    ds = load_miburi(tmp_path)
+    assert ds.classes == ["come-here", "wave", "none"]  # sorted, the no-command class last
+    assert [(i.clip_id, i.label) for i in ds.items][:3] == [("come-here/u01_r1", 0), ("come-here/u02_r1", 0),
+                                                         ("wave/u01_r1", 1)]
+    (tmp_path / "classInd.txt").write_text("1 wave\n2 none\n3 come-here\n")  # its order rules where present
+    held = load_miburi(tmp_path, "test@users=2")
+    assert held.classes == ["wave", "none", "come-here"]
+    assert [(i.clip_id, i.label) for i in held.items] == [("wave/u02_r1", 0), ("none/u02_r1", 1),
+                                                         ("come-here/u02_r1", 2)]
+    (tmp_path / "classInd.txt").write_text("1 wave\n")  # a class it lacks goes after the listed ones
+    assert load_miburi(tmp_path).classes == ["wave", "come-here", "none"]
+
+
 def test_miburi_unknown_gesture_folder(tmp_path):
     make_miburi(tmp_path, annotate=True)
-    write_clip(tmp_path / "videos/wave-hello/u01_r1.mp4", n=2)
-    with pytest.raises(MiburiError, match="unknown gesture 'wave-hello'"):
+    write_clip(tmp_path / "videos/Wave Hello/u01_r1.mp4", n=2)
+    with pytest.raises(MiburiError, match="bad gesture name 'Wave Hello'"):
         load_miburi(tmp_path)
 
 

@@ -42,8 +42,20 @@ def test_record_adopts_unannotated_recordings(tmp_path):
     ann = record_from_file(write_clip(tmp_path / "t.mp4", n=6), root=root, gesture="yes", user=1)
     assert ann.repetition == 3 and ann.split == "train"
     assert [(r.repetition, r.frames) for r in read_annotations(root)] == [(1, 4), (2, 4), (3, 6)]
-    with pytest.raises(MiburiError, match="unknown gesture 'wave'"):
-        record_from_file(tmp_path / "t.mp4", root=root, gesture="wave", user=1)
+    with pytest.raises(MiburiError, match="bad gesture name 'Wave!'"):
+        record_from_file(tmp_path / "t.mp4", root=root, gesture="Wave!", user=1)
+
+
+def test_record_any_vocabulary_keeps_class_indices(tmp_path):
+    root, clip = tmp_path / "mine", write_clip(tmp_path / "t.mp4", n=4)
+    for g in ("wave", "come-here"):
+        record_from_file(clip, root=root, gesture=g, user=1)
+    assert (root / "classInd.txt").read_text() == "1 wave\n2 come-here\n"  # in the order first recorded
+    record_from_file(clip, root=root, gesture="none", user=1)
+    record_from_file(clip, root=root, gesture="thumbs-up", user=1)  # each new class goes last: indices stay
+    assert (root / "classInd.txt").read_text() == "1 wave\n2 come-here\n3 none\n4 thumbs-up\n"
+    assert "thumbs-up/u01_r1.mp4 4" in (root / "trainlist.txt").read_text()
+    assert load_miburi(root).classes == ["wave", "come-here", "none", "thumbs-up"]
 
 
 def test_camera_capture_files_a_take(tmp_path):

@@ -16,13 +16,7 @@ from miburi.gesture.tsn.transforms import center_crop, flip, mirror_labels, mult
 BNINCEPTION_10CH = 10_292_192  # backbone only; the 3-channel one is 10,270,240 (TSN's ImageNet model minus fc)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: on a shared 2-core machine two spinning OpenMP threads run ~5x slower."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _params(m: torch.nn.Module) -> int:

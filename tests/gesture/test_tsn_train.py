@@ -29,13 +29,7 @@ MOTION = {"up": (0.0, -4.0), "down": (0.0, 4.0), "side": (4.0, 0.0)}  # all thei
 H, W = 48, 64
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: on a shared 2-core machine two spinning OpenMP threads run ~5x slower."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _square_flow(rng, motion, fields: int) -> np.ndarray:

@@ -89,3 +89,23 @@ def test_a_failing_sink_does_not_stop_the_others(setup, tmp_path, capsys):
     assert rc == 0, err
     assert [json.loads(x)["gesture"] for x in log.read_text().splitlines()] == ["on-the-right"]
     assert err.count("sink jsonl:/dev/full") == 1 and "sink_errors=1" in err
+
+
+def test_run_with_a_vocabulary_of_ones_own(setup, tmp_path, capsys):
+    clip, _ = setup
+    ours = save_window_model(tmp_path / "ours", HorizontalMotion(), classes=("swipe-left", "swipe-right", "none"),
+                             flow_size=FLOW_SIZE, snippets=5, flow_method="dis-fast")
+    run = ["run", "--source", str(clip), "--model", str(ours), "--stats"]
+    assert main(run) == 0  # the shipped map shares no class with this model: recognised, nothing sent
+    out, err = capsys.readouterr()
+    assert out == "" and "swipe-left, swipe-right have no command" in err and "unmapped=1" in err
+    cmds = tmp_path / "ours.yaml"
+    cmds.write_text("swipe-right: {action: turn, degrees: -90}\n")
+    assert main(run + ["--commands", str(cmds)]) == 0
+    msg = json.loads(capsys.readouterr().out)
+    assert msg["gesture"] == "swipe-right" and msg["command"] == {"action": "turn", "degrees": -90}
+    cmds.write_text("swipe-right: turn\nwave: hello\n")  # a class the model lacks: an error at start
+    assert main(run + ["--commands", str(cmds)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"miburi: error: {cmds}: maps wave, which the model does not recognise "
+                   "(its classes: swipe-left, swipe-right)")

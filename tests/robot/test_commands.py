@@ -22,7 +22,9 @@ def test_yes_no_on_off_stay_strings_and_shorthand():
 
 @pytest.mark.parametrize("text, line, words", [
     ("yes: confirm\nno: [cancel\n", 3, "invalid YAML"),
-    ("yes: confirm\n\nwave: {action: hello}\n", 3, "unknown gesture 'wave'"),
+    ("yes: confirm\n\nWave!: {action: hello}\n", 3, "bad gesture name 'Wave!'"),
+    ("yes: confirm\nnone: {action: stop}\n", 2, "'none' is the no-command class"),
+    ("7: confirm\n", 1, "gesture names are strings"),
     ("yes: confirm\nno: 3\n", 2, "must be a mapping"),
     ("yes: confirm\nyes: cancel\n", 2, "mapped twice"),
     ("yes: confirm\n  bad indent: x\n", 2, "invalid YAML"),

@@ -22,6 +22,15 @@ def test_bring_left_yes_executes():
     assert d.pending is None and [r.describe() for r in d.done] == ["bring the drink (on the left)"]
 
 
+def test_an_action_of_ones_own_runs_at_once_and_leaves_a_request_pending():
+    d = Dispatcher()
+    say(d, "bring-drink")
+    assert d.handle({"gesture": "swipe-right", "command": {"action": "turn", "degrees": -90}}, now=1.0) == \
+        ["executing: turn degrees=-90"]
+    assert d.pending is not None and say(d, "yes", now=2.0) == ["executing: bring the drink"]
+    assert [r.describe() for r in d.done] == ["turn degrees=-90", "bring the drink"]
+
+
 def test_no_cancels_and_nothing_runs():
     d = Dispatcher()
     say(d, "bring-food")

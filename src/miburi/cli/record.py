@@ -13,7 +13,8 @@ def register(sub) -> None:
     p = sub.add_parser("record", help="record a gesture take into a MIBURI-layout folder",
                        description="Writes ROOT/videos/<gesture>/u<UU>_r<R>.mp4 under the next free repetition "
                                    "and updates annotations.csv (repetitions 1-3 train, 4 tests).")
-    p.add_argument("--gesture", required=True, help="one of the ten gestures (or 'none')")
+    p.add_argument("--gesture", required=True, help="the class: one of the paper's ten, 'none' (no command), or any name "
+                   "of your own vocabulary (lowercase letters, digits and '-')")
     p.add_argument("--user", required=True, type=int, help="user number")
     p.add_argument("--source", default="camera:0", help="camera:N (or camera:/dev/videoN) or a video FILE to cut")
     p.add_argument("--out", required=True, help="MIBURI root folder")

@@ -8,6 +8,10 @@ MIBURI itself is not public, so the project fixes one layout that a user's own r
     ROOT/classInd.txt, trainlist.txt, testlist.txt   UCF101/TSN-style lists (write_tsn_lists)
 
 The paper's protocol: repetitions 1-3 of every user train, repetition 4 tests.
+
+A class is any name of lowercase letters, digits and '-' (a team's own vocabulary); `none` is
+the reserved no-command class. A set's class order is its classInd.txt when it has one, else the
+paper's ten (then `none`) when every name is one of them, else the names sorted, `none` last.
 """
 
 from __future__ import annotations
@@ -35,26 +39,56 @@ GESTURES: tuple[str, ...] = (
     "yes",
     "no",
 )
-NEGATIVE = "none"  # optional "no command" class; always indexed after the ten gestures
+NEGATIVE = "none"  # optional "no command" class: the recognizer's "nothing to do", never mapped to a command
 CLASSES: tuple[str, ...] = GESTURES + (NEGATIVE,)
 VIDEO_EXTS: tuple[str, ...] = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg")
 TEST_REPS: tuple[int, ...] = (4,)
 ANNOTATIONS = "annotations.csv"
+CLASS_IND = "classInd.txt"
 ANNOTATION_COLUMNS: tuple[str, ...] = (
     "path", "gesture", "user", "repetition", "frames", "fps", "width", "height",
     "start_frame", "end_frame",
 )
 
-_CLIP_RE = re.compile(r"^(?P<gesture>[a-z][a-z-]*)/u(?P<user>\d+)_r(?P<rep>\d+)$")
+_NAME_RE = re.compile(r"^[a-z0-9](?:[a-z0-9-]*[a-z0-9])?$")
+_CLIP_RE = re.compile(r"^(?P<gesture>[a-z0-9][a-z0-9-]*)/u(?P<user>\d+)_r(?P<rep>\d+)$")
 _STEM_RE = re.compile(r"^u(?P<user>\d+)_r(?P<rep>\d+)$")
 
 
 def check_gesture(name: str, *, where: str = "") -> str:
-    """Return `name` if it is a known class, else raise naming it (and where it was found)."""
+    """Return `name` if it can name a class (a folder, a list entry, a map key), else raise
+    naming it and where it was found."""
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        at = f" in {where}" if where else ""
+        raise MiburiError(f"bad gesture name {name!r}{at}: use lowercase letters, digits and '-' "
+                          "(e.g. wave-hello), starting and ending with a letter or digit")
+    return name
+
+
+def check_paper_gesture(name: str, *, where: str = "") -> str:
+    """Return `name` if it is one of the paper's classes (what the generator can render)."""
     if name not in CLASSES:
         at = f" in {where}" if where else ""
         raise MiburiError(f"unknown gesture {name!r}{at}; expected one of {', '.join(CLASSES)}")
     return name
+
+
+def vocabulary(names: Iterable[str], *, listed: Sequence[str] = ()) -> list[str]:
+    """The class list of a set whose clips have `names`: `listed` (a classInd.txt's order) with
+    any name it lacks appended, or without a list the paper's ten (+ `none` when present) when
+    every name is the paper's, else the names sorted with `none` last."""
+    names = set(names)
+    if listed:
+        return list(listed) + sorted(names - set(listed))
+    if names <= set(CLASSES):
+        return list(GESTURES) + ([NEGATIVE] if NEGATIVE in names else [])
+    return sorted(names - {NEGATIVE}) + ([NEGATIVE] if NEGATIVE in names else [])
+
+
+def _order(classes: Sequence[str]):
+    """Sort key for rows and clips: class order, then user, then repetition."""
+    rank = {c: i for i, c in enumerate(classes)}
+    return lambda a: (rank[a.gesture], a.user, a.repetition if hasattr(a, "repetition") else a.rep)
 
 
 @dataclass(frozen=True, order=True)
@@ -124,11 +158,6 @@ class Annotation:
     def split(self) -> str:
         return split_of(self.repetition)
 
-    @property
-    def label(self) -> int:
-        """0-based class index (the ten gestures, then `none`)."""
-        return CLASSES.index(self.gesture)
-
 
 def video_path(root: str | os.PathLike, clip: ClipId | str, ext: str = ".mp4") -> Path:
     c = clip if isinstance(clip, ClipId) else parse_clip_id(clip)
@@ -184,7 +213,8 @@ def write_annotations(root: str | os.PathLike, rows: Iterable[Annotation]) -> Pa
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(ANNOTATION_COLUMNS), lineterminator="\n")
     w.writeheader()
-    for r in sorted(rows, key=lambda a: (CLASSES.index(a.gesture), a.user, a.repetition)):
+    rows = list(rows)
+    for r in sorted(rows, key=_order(vocabulary(r.gesture for r in rows))):
         d = asdict(r)
         d["fps"] = f"{r.fps:g}"
         w.writerow(d)
@@ -202,24 +232,29 @@ def protocol_split(
     return train, test
 
 
-def class_index(*, include_none: bool = False) -> dict[str, int]:
-    """Class name -> 1-based index, as in classInd.txt."""
-    names = CLASSES if include_none else GESTURES
+def class_index(*, include_none: bool = False, classes: Sequence[str] | None = None) -> dict[str, int]:
+    """Class name -> 1-based index, as in classInd.txt (the paper's classes unless `classes`)."""
+    names = classes if classes is not None else CLASSES if include_none else GESTURES
     return {g: i + 1 for i, g in enumerate(names)}
 
 
 def write_tsn_lists(
     root: str | os.PathLike, rows: Iterable[Annotation], *,
-    include_none: bool | None = None, test_reps: Sequence[int] = TEST_REPS,
+    include_none: bool | None = None, test_reps: Sequence[int] = TEST_REPS, listed: Sequence[str] = (),
 ) -> tuple[Path, Path, Path]:
     """Write classInd.txt ("1 pick-bag"), trainlist.txt ("pick-bag/u01_r1.mp4 1") and
     testlist.txt ("pick-bag/u01_r4.mp4") as UCF101 does, paths relative to ROOT/videos.
 
-    `none` is listed as class 11 when any row has it (or include_none=True)."""
+    The classes are `vocabulary` of the rows (kept in `listed`'s order where given): for the
+    paper's gestures, `none` is class 11 when any row has it (or include_none=True)."""
     rows = list(rows)
+    names = {r.gesture for r in rows}
     if include_none is None:
-        include_none = any(r.gesture == NEGATIVE for r in rows)
-    idx = class_index(include_none=include_none)
+        include_none = NEGATIVE in names
+    classes = vocabulary(names | ({NEGATIVE} if include_none else set()), listed=listed)
+    if not include_none and NEGATIVE in classes:
+        classes.remove(NEGATIVE)
+    idx = class_index(classes=classes)
     root = Path(root)
     train, test = protocol_split(rows, test_reps=test_reps)
 
@@ -227,11 +262,11 @@ def write_tsn_lists(
         p = r.path.replace("\\", "/")
         return p[len("videos/"):] if p.startswith("videos/") else p
 
-    key = lambda a: (CLASSES.index(a.gesture), a.user, a.repetition)  # noqa: E731
+    key = _order(classes)
     for r in rows:
         if r.gesture not in idx:
             raise MiburiError(f"{r.path}: class {r.gesture!r} present but include_none=False")
-    paths = (root / "classInd.txt", root / "trainlist.txt", root / "testlist.txt")
+    paths = (root / CLASS_IND, root / "trainlist.txt", root / "testlist.txt")
     atomic_write_text(paths[0], "".join(f"{i} {g}\n" for g, i in idx.items()))
     atomic_write_text(paths[1], "".join(f"{rel(r)} {idx[r.gesture]}\n" for r in sorted(train, key=key)))
     atomic_write_text(paths[2], "".join(f"{rel(r)}\n" for r in sorted(test, key=key)))
@@ -276,8 +311,12 @@ def read_split_list(path: str | os.PathLike, class_ind: dict[str, int] | None = 
                 raise DataError(f"{p}:{n}: bad class index {parts[-1]!r}")
             label = int(parts[-1]) - 1
         elif class_ind is not None:
+            if folder not in class_ind:
+                raise DataError(f"{p}:{n}: class {folder!r} is not in the class index")
             label = class_ind[folder] - 1
-        else:
+        elif folder in CLASSES:
             label = CLASSES.index(folder)
+        else:
+            raise DataError(f"{p}:{n}: no class index for {folder!r} (give the line one, or read classInd.txt)")
         out.append((parts[0], label))
     return out

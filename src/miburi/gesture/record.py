@@ -25,11 +25,13 @@ from miburi.errors import DataError, MiburiError
 from miburi.gesture.data.video import iter_frames, probe_video
 from miburi.gesture.layout import (
     ANNOTATIONS,
+    CLASS_IND,
     VIDEO_EXTS,
     Annotation,
     ClipId,
     check_gesture,
     read_annotations,
+    read_class_index,
     scan_videos,
     video_path,
     write_annotations,
@@ -127,8 +129,9 @@ def file_take(frames: Iterable[np.ndarray], *, root: str | os.PathLike, gesture:
             other.unlink()
     ann = Annotation(target.relative_to(root).as_posix(), gesture, int(user), rep, n, float(fps), w, h, 1, n)
     rows = [r for r in rows if r.clip != clip] + [ann]
+    listed = read_class_index(root / CLASS_IND) if (root / CLASS_IND).is_file() else {}
     write_annotations(root, rows)
-    write_tsn_lists(root, rows)
+    write_tsn_lists(root, rows, listed=sorted(listed, key=listed.get))  # a new class goes last: indices stay
     return ann
 
 

@@ -143,6 +143,11 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     stats = stats if stats is not None else Stats(on_event=_log)
     commands = load_commands(args.commands)
     recognizer = load_recognizer(_model_dir(args.model), **({"snippets": args.snippets} if args.snippets else {}))
+    commands = commands.for_classes(recognizer.classes, strict=args.commands is not None)
+    silent = [c for c in recognizer.classes if c != "none" and commands.get(c) is None]
+    if silent:
+        _log(f"note: {', '.join(silent)} {'has' if len(silent) == 1 else 'have'} no command in {commands.source}: "
+             "recognised, nothing sent")
     flow = _flow(args, recognizer)
     motion = GateConfig(energy_on=args.energy_on, energy_off=args.energy_off, hold=args.hold,
                         max_gesture=2 * args.window)

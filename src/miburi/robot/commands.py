@@ -3,6 +3,9 @@
 Mistakes in it are the most likely user error of a deployment, so every problem is reported
 as ``FILE:LINE: ...``. The loader resolves booleans as YAML 1.2 does (only true/false): under
 PyYAML's YAML 1.1 rules the keys `yes`, `no`, `on` and `off` would silently become booleans.
+
+Keys are class names of any vocabulary; which of them a model knows is checked when `miburi run`
+starts (`for_classes`), because only then are the model's classes known.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from typing import Any
 import yaml
 
 from miburi.errors import MiburiError
-from miburi.gesture.layout import GESTURES
+from miburi.gesture.layout import NEGATIVE, check_gesture
 
 DEFAULT_NAME = "commands.yaml"
 
@@ -40,6 +43,17 @@ class CommandMap:
 
     def get(self, gesture: str) -> dict[str, Any] | None:
         return self.commands.get(gesture)
+
+    def for_classes(self, classes, *, strict: bool = True) -> "CommandMap":
+        """The entries of a model's `classes`. A user's map naming a class the model lacks is
+        an error (a typo would otherwise never fire); the shipped map (`strict=False`) just
+        drops them, so a model of another vocabulary runs with the entries it shares."""
+        unknown = [g for g in self.commands if g not in classes]
+        if unknown and strict:
+            known = ", ".join(c for c in classes if c != NEGATIVE)
+            raise MiburiError(f"{self.source}: maps {', '.join(unknown)}, which the model does not recognise "
+                              f"(its classes: {known})")
+        return CommandMap({g: c for g, c in self.commands.items() if g in classes}, self.source)
 
 
 def default_path() -> Path:
@@ -74,8 +88,14 @@ def parse_commands(text: str, *, source: str = "<commands>") -> CommandMap:
     for key_node, value_node in root.value:
         line = f"{source}:{key_node.start_mark.line + 1}"
         key = loader.construct_object(key_node, deep=True)
-        if not isinstance(key, str) or key not in GESTURES:
-            raise MiburiError(f"{line}: unknown gesture {key!r}; expected one of {', '.join(GESTURES)}")
+        if not isinstance(key, str):
+            raise MiburiError(f"{line}: gesture names are strings, got {key!r}")
+        try:
+            check_gesture(key)
+        except MiburiError as exc:
+            raise MiburiError(f"{line}: {exc}") from None
+        if key == NEGATIVE:
+            raise MiburiError(f"{line}: {NEGATIVE!r} is the no-command class; it cannot be mapped to a command")
         if key in commands:
             raise MiburiError(f"{line}: gesture {key!r} mapped twice")
         value = loader.construct_object(value_node, deep=True)

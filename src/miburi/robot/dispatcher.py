@@ -3,8 +3,10 @@
 A gesture vocabulary of ten words needs a grammar: `bring-drink` opens a request, `on-the-left`
 fills in its argument, `yes` executes it and `no` cancels it — a misrecognised gesture then
 costs a question, not a wrong action. Follow on/off acts at once (stopping must never wait for a
-confirmation). Subclass `Dispatcher` and override the hooks (`start_following`, `execute`, ...)
-to call your robot's action servers; each returns the sentence the robot would say.
+confirmation). An action of another vocabulary (`turn`, `wave`, ...) runs at once through
+`execute`, with the command's other keys as its arguments. Subclass `Dispatcher` and override
+the hooks (`start_following`, `execute`, ...) to call your robot's action servers; each returns
+the sentence the robot would say.
 """
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ class Request:
     object: str | None = None
     side: str | None = None
     t: float = 0.0  # when it was made (monotonic or message time), for expiry
+    args: tuple[tuple[str, Any], ...] = ()  # an action of one's own vocabulary: the command's other keys
 
     def describe(self) -> str:
         what = f"{self.action} the {self.object}" if self.object else self.action
+        what += "".join(f" {k}={v}" for k, v in self.args)
         return what + (f" (on the {self.side})" if self.side else "")
 
 
@@ -62,7 +66,8 @@ class Dispatcher:
         elif action in self.confirm:
             out += self._request(Request(action, command.get("object"), command.get("side"), now))
         else:
-            out.append(f"unknown action {action!r}: ignored")
+            args = tuple((k, v) for k, v in command.items() if k not in ("action", "object", "side"))
+            out.append(self._run(Request(action, command.get("object"), command.get("side"), now, args)))
         return out
 
     def _expire(self, now: float) -> list[str]:

@@ -2,8 +2,9 @@
 
 annotations.csv is the record of truth when present (it carries fps and the gesture's frame
 range); a fresh folder of recordings without it is still usable by scanning
-``videos/<gesture>/u<UU>_r<R>.<ext>``. Either way a folder named after no known gesture is an
-error rather than a silently ignored class.
+``videos/<gesture>/u<UU>_r<R>.<ext>``. Classes are the set's own (layout.vocabulary: the order
+of classInd.txt when present), so a team's vocabulary loads as the paper's does; a folder whose
+name cannot be a class is an error rather than a silently ignored one.
 """
 
 from __future__ import annotations
@@ -15,15 +16,15 @@ from pathlib import Path
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.layout import (
     ANNOTATIONS,
-    CLASSES,
-    GESTURES,
-    NEGATIVE,
+    CLASS_IND,
     TEST_REPS,
     ClipId,
     check_gesture,
     read_annotations,
+    read_class_index,
     scan_videos,
     split_of,
+    vocabulary,
 )
 
 from .base import GestureDataset, VideoItem, require_dir
@@ -93,7 +94,8 @@ def load_miburi(root: str | os.PathLike, split: str = "all", *, test_reps=TEST_R
         if str(clip) in seen:
             raise DataError(f"{path}: clip {clip} appears twice (also {seen[str(clip)]})")
         seen[str(clip)] = path
-    classes = list(GESTURES) + ([NEGATIVE] if any(c.gesture == NEGATIVE for c, _ in clips) else [])
+    listed = read_class_index(root / CLASS_IND) if (root / CLASS_IND).is_file() else {}
+    classes = vocabulary({c.gesture for c, _ in clips}, listed=sorted(listed, key=listed.get))
     if held is None:
         chosen = [(c, p) for c, p in clips if split == "all" or split_of(c.rep, test_reps=test_reps) == split]
         rule = f"test = repetitions {', '.join(map(str, test_reps))}"
@@ -107,6 +109,6 @@ def load_miburi(root: str | os.PathLike, split: str = "all", *, test_reps=TEST_R
     if not chosen:
         raise DataError(f"{root}: no {split} videos ({rule})")
     items = [VideoItem(p, classes.index(c.gesture), str(c)) for c, p in
-             sorted(chosen, key=lambda cp: (CLASSES.index(cp[0].gesture), cp[0].user, cp[0].rep))]
+             sorted(chosen, key=lambda cp: (classes.index(cp[0].gesture), cp[0].user, cp[0].rep))]
     return GestureDataset(f"miburi:{root}:{split}", classes, items,
                           {i.clip_id: meta[i.clip_id] for i in items if i.clip_id in meta})

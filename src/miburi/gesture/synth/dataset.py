@@ -15,7 +15,15 @@ import numpy as np
 from tqdm import tqdm
 
 from miburi.errors import MiburiError
-from miburi.gesture.layout import GESTURES, NEGATIVE, Annotation, check_gesture, video_path, write_annotations, write_tsn_lists
+from miburi.gesture.layout import (
+    GESTURES,
+    NEGATIVE,
+    Annotation,
+    check_paper_gesture,
+    video_path,
+    write_annotations,
+    write_tsn_lists,
+)
 from miburi.gesture.synth.clip import VERSION, ClipScene, ClipSpec
 from miburi.gesture.synth.gestures import KINDS
 from miburi.gesture.synth.gt import gt_path, save_gt
@@ -53,7 +61,7 @@ def plan(opts: GenOptions) -> list[ClipSpec]:
     kinds take turns, shifted by one each round so every user performs each of them: a set drawn
     by chance can miss one (seed 0's 48 have 6 scratches and 17 walks)."""
     for g in opts.gestures:
-        check_gesture(g, where="--gestures")
+        check_paper_gesture(g, where="--gestures")
     for k in opts.negative_kinds or ():
         if k not in KINDS:
             raise MiburiError(f"unknown kind of none clip {k!r} in --negative-kinds; expected one of {', '.join(KINDS)}")
