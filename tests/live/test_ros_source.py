@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from miburi.errors import DataError
-from miburi.live.ros_image import decode_image
 from miburi.live.sources import open_source
 from miburi.live.stats import Stats
+from miburi.ros.image import decode_image
 
 RGB = (200, 10, 30)
 

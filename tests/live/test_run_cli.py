@@ -60,7 +60,7 @@ def test_run_user_errors_are_one_line(setup, tmp_path, capsys):
 
 
 def test_run_publishes_on_ros(setup, ros_master, tmp_path, capsys):
-    from miburi.live.ros1 import RosChild
+    from miburi.ros.ros1 import RosChild
 
     clip, model = setup
     sub = RosChild("sub-string", "/miburi/command", "--node", "listener")

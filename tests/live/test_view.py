@@ -15,7 +15,7 @@ from live_clips import CLASSES, FLOW_SIZE, RIGHT, HorizontalMotion, render, writ
 
 from miburi.gesture.data.video import read_video
 from miburi.live.recognizer import save_window_model
-from miburi.live.ros1 import free_port
+from miburi.ros.ros1 import free_port
 
 
 def _get(url: str, timeout: float = 10.0) -> bytes:

@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from miburi.live.ros1 import RosMaster, ros_missing
+from miburi.ros.ros1 import RosMaster, ros_missing
 
 
 @pytest.fixture

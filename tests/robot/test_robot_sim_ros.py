@@ -50,7 +50,7 @@ def test_duration_ends_robot_sim_without_a_master(tmp_path):
 
     import pytest
 
-    from miburi.live.ros1 import ros_missing
+    from miburi.ros.ros1 import ros_missing
 
     why = ros_missing() or (None if shutil.which("rosmaster") else "rosmaster not installed")
     if why:

@@ -5,8 +5,8 @@ import queue
 import threading
 import time
 
-from miburi.live.ros1 import RosChild
 from miburi.robot.sinks import open_sink
+from miburi.ros.ros1 import RosChild
 
 TOPIC = "/miburi/command"
 

@@ -16,12 +16,15 @@ def register(sub) -> None:
     p.add_argument("--gesture", required=True, help="the class: one of the paper's ten, 'none' (no command), or any name "
                    "of your own vocabulary (lowercase letters, digits and '-')")
     p.add_argument("--user", required=True, type=int, help="user number")
-    p.add_argument("--source", default="camera:0", help="camera:N (or camera:/dev/videoN) or a video FILE to cut")
+    p.add_argument("--source", default="camera:0",
+                   help="camera:N (or camera:/dev/videoN), a video FILE to cut, or bag:FILE[:TOPIC] (a ROS 1 .bag or "
+                        "ROS 2 bag folder; the first image topic when none is named)")
     p.add_argument("--out", required=True, help="MIBURI root folder")
     p.add_argument("--seconds", type=positive_float, default=4.0, help="camera take length (default 4)")
     p.add_argument("--countdown", type=int, default=3, help="camera countdown seconds (default 3)")
-    p.add_argument("--start", type=_non_negative, help="file mode: cut from S seconds (default 0)")
-    p.add_argument("--end", type=positive_float, help="file mode: cut until E seconds (default end of file)")
+    p.add_argument("--start", type=_non_negative, help="file/bag: cut from S seconds (default 0; a bag's times count "
+                                                          "from its first image)")
+    p.add_argument("--end", type=positive_float, help="file/bag: cut until E seconds (default the end)")
     p.add_argument("--rep", type=int, help="overwrite this repetition instead of adding the next one")
     p.add_argument("--fps", type=positive_float, help="frame rate to store (default: the source's)")
     p.set_defaults(func=cmd_record)
@@ -36,11 +39,14 @@ def _camera(source: str) -> int | str | None:
 
 def cmd_record(args) -> int:
     from miburi.gesture.layout import check_gesture
-    from miburi.gesture.record import capture_camera, file_take, record_from_file
+    from miburi.gesture.record import capture_camera, file_take, record_from_bag, record_from_file
 
     check_gesture(args.gesture)
     cam = _camera(args.source)
-    if cam is None:
+    if args.source.startswith("bag:"):
+        ann = record_from_bag(args.source[4:], root=args.out, gesture=args.gesture, user=args.user,
+                              start=args.start, end=args.end, rep=args.rep, fps=args.fps)
+    elif cam is None:
         if not Path(args.source).is_file():
             raise MiburiError(f"{args.source}: no such video file (or use --source camera:N)")
         ann = record_from_file(args.source, root=args.out, gesture=args.gesture, user=args.user,

@@ -16,9 +16,11 @@ import dataclasses
 def register(sub) -> None:
     p = sub.add_parser("run", help="recognise gestures live and send robot commands",
                        description=__doc__.split("\n\n")[0])
-    p.add_argument("--source", required=True, help="video file, image folder, camera:N, /dev/videoN, rtsp://..., ros:/topic")
+    p.add_argument("--source", required=True, help="video file, image folder, camera:N, /dev/videoN, rtsp://..., ros:/topic, "
+                   "bag:FILE[:TOPIC] (ROS 1 .bag or ROS 2 bag folder)")
     p.add_argument("--sink", action="append", metavar="SINK",
-                   help="stdout (default), jsonl:FILE, ros:/topic (ROS 1), ros2:/topic; repeatable")
+                   help="stdout (default), jsonl:FILE, bag:FILE[:TOPIC] (.bag: ROS 1, else a ROS 2 bag folder), "
+                        "ros:/topic (ROS 1), ros2:/topic; repeatable")
     p.add_argument("--model", metavar="DIR", help="gesture model folder (TSN card.json, or recognizer.json)")
     p.add_argument("--flow", metavar="METHOD", help="flow method (default: the model's own, else dis-fast)")
     p.add_argument("--flow-weights", metavar="F", help="weights (.safetensors) for a flow network")

@@ -1,4 +1,4 @@
-"""Recording gestures into the MIBURI layout, from a camera or by cutting an existing video.
+"""Recording gestures into the MIBURI layout, from a camera or by cutting a video or a ROS bag.
 
 A robot lab grows its own MIBURI-style set one take at a time, so each take is filed under the
 next free repetition of its (gesture, user), encoded with PyAV (H.264, or MPEG-4 where the
@@ -166,6 +166,41 @@ def record_from_file(src: str | os.PathLike, *, root: str | os.PathLike, gesture
     if len(frames) < 2:
         raise MiburiError(f"{src}: {len(frames)} frame(s) in [{start or 0}, {end if end is not None else 'end'}] s; "
                           "a gesture clip needs at least 2")
+    return file_take(frames, root=root, gesture=gesture, user=user, fps=rate, rep=rep)
+
+
+def record_from_bag(spec: str, *, root: str | os.PathLike, gesture: str, user: int, start: float | None = None,
+                    end: float | None = None, rep: int | None = None, fps: float | None = None) -> Annotation:
+    """Cut [start, end) s of a bag's image topic (`FILE[:TOPIC]`, times from its first image)
+    into the layout; the frame rate is the cut's own (from the message times) unless `fps`."""
+    from miburi.ros.bag import BagImages, parse_bag_spec
+
+    if start is not None and start < 0:
+        raise MiburiError(f"--start must be >= 0, got {start}")
+    if end is not None and end <= (start or 0.0):
+        raise MiburiError(f"--end ({end}) must be after --start ({start or 0})")
+    path, topic = parse_bag_spec(spec)
+    bag = BagImages(path, topic)
+    times, frames = [], []
+    try:
+        for t, image in bag.frames():
+            if end is not None and t >= end - 1e-6:
+                break
+            if image is None or (start is not None and t < start - 1e-6):
+                continue
+            if frames and image.shape != frames[0].shape:
+                raise DataError(f"{path}: {bag.topic} changes image size at {t:.3f} s "
+                                f"({frames[0].shape[1]}x{frames[0].shape[0]} -> {image.shape[1]}x{image.shape[0]})")
+            times.append(t)
+            frames.append(image)
+    finally:
+        bag.close()
+    if len(frames) < 2:
+        raise MiburiError(f"{path}: {len(frames)} image(s) of {bag.topic} in [{start or 0}, "
+                          f"{end if end is not None else 'end'}] s; a gesture clip needs at least 2")
+    rate = fps or ((len(times) - 1) / (times[-1] - times[0]) if times[-1] > times[0] else None)
+    if not rate:
+        raise DataError(f"{path}: the images of {bag.topic} share one time stamp; pass --fps")
     return file_take(frames, root=root, gesture=gesture, user=user, fps=rate, rep=rep)
 
 

@@ -223,11 +223,20 @@ def open_source(
     spec: str, *, realtime: bool = False, timeout: float = 2.0, open_timeout: float | None = None, fps: float = 30.0,
     max_reopens: int | None = None, queue: int = 4, stats: Stats | None = None,
 ) -> FrameStream:
-    """`camera:N`, `/dev/videoN`, `rtsp://`/`http(s)://` URLs, `ros:/topic`, a folder of images
-    or a video file. Live sources reopen on stalls; files end at their last frame."""
+    """`camera:N`, `/dev/videoN`, `rtsp://`/`http(s)://` URLs, `ros:/topic`, `bag:FILE[:TOPIC]`
+    (a ROS 1 or 2 bag), a folder of images or a video file. Live sources reopen on stalls; files
+    and bags end at their last frame."""
     from . import src_camera, src_file
 
     kw = dict(timeout=timeout, open_timeout=open_timeout, max_reopens=max_reopens, queue=queue, stats=stats)
+    if spec.startswith("bag:"):
+        from miburi.ros.bag import parse_bag_spec
+
+        from .src_bag import BagSession
+
+        path, topic = parse_bag_spec(spec[4:])
+        BagSession(path, topic).close()  # a foreign or damaged bag, or no image topic: the error now, not in a thread
+        return FrameStream(lambda: BagSession(path, topic), name=spec, live=False, pace=realtime, **kw)
     if spec.startswith("ros:"):
         from .src_ros import RosImageSession
 
@@ -245,4 +254,5 @@ def open_source(
     if path.is_file():
         src_file.check_video(path)
         return FrameStream(lambda: src_file.VideoFileSession(path), name=spec, live=False, pace=realtime, **kw)
-    raise MiburiError(f"source {spec!r}: no such file or folder, and not camera:N, /dev/videoN, a URL or ros:/topic")
+    raise MiburiError(f"source {spec!r}: no such file or folder, and not camera:N, /dev/videoN, a URL, ros:/topic "
+                      "or bag:FILE")

@@ -15,9 +15,9 @@ from typing import Iterator
 import numpy as np
 
 from miburi.errors import DataError
+from miburi.ros.image import decode_image
+from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
-from .ros1 import RosChild, master_pid, master_uri, ros_missing
-from .ros_image import decode_image
 from .sources import SourceUnavailable
 
 

@@ -28,7 +28,7 @@ DEFAULT_THRESHOLD, DEFAULT_RELEASE = 0.5, 0.35
 @dataclass
 class LiveConfig:
     source: str
-    sinks: list[str] | None = None  # stdout, jsonl:FILE, ros:/topic, ros2:/topic; None: stdout
+    sinks: list[str] | None = None  # stdout, jsonl:FILE, bag:FILE, ros:/topic, ros2:/topic; None: stdout
     model: str | None = None  # model folder; None: the shipped one
     flow: str | None = None
     flow_weights: str | None = None

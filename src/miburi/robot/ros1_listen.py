@@ -12,7 +12,7 @@ import time
 from typing import Callable, Iterator
 
 from miburi.errors import MiburiError
-from miburi.live.ros1 import RosChild, master_pid, master_uri, ros_missing
+from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
 
 class Ros1Listener:

@@ -1,7 +1,7 @@
 """`ros:/topic` — a ROS 1 std_msgs/String publisher that survives the master going away.
 
 rospy cannot re-init in one process and does not re-register with a restarted master, so the
-publisher is a child process (miburi.live.ros1_child) under a supervisor thread that polls the
+publisher is a child process (miburi.ros.ros1_child) under a supervisor thread that polls the
 master every `poll` s:
 * master down: the child is kept — ROS 1 connections are peer-to-peer, so subscribers already
   connected still get commands — and the outage is reported once; recognition never waits;
@@ -17,7 +17,7 @@ import threading
 from typing import Any, Callable
 
 from miburi.errors import MiburiError
-from miburi.live.ros1 import RosChild, master_pid, master_uri, ros_missing
+from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
 from .sinks import check_topic, encode
 

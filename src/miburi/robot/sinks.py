@@ -1,4 +1,5 @@
-"""Where commands go: `stdout`, `jsonl:FILE`, `ros:/topic` (ROS 1), `ros2:/topic` (rclpy).
+"""Where commands go: `stdout`, `jsonl:FILE`, `ros:/topic` (ROS 1), `ros2:/topic` (rclpy),
+`bag:FILE[:TOPIC]` (a ROS 1 .bag or a ROS 2 bag folder, std_msgs/String).
 
 Every sink receives the same JSON object (see `command_message`), one per recognised gesture,
 so a robot integration can be developed against stdout or a file and deployed on ROS unchanged.
@@ -74,6 +75,27 @@ class JsonlSink:
         self.fh.close()
 
 
+class BagSink:
+    """Each command as a std_msgs/String of the same JSON, on TOPIC (default /miburi/command),
+    stamped with the time it was sent: replayed with `rosbag play` / `ros2 bag play`, the robot
+    sees what it would have seen live. The bag is complete once closed (the run's end, Ctrl-C or
+    SIGTERM)."""
+
+    def __init__(self, spec: str) -> None:
+        from miburi.ros.bag import COMMAND_TOPIC, BagWriter, parse_bag_spec
+
+        path, topic = parse_bag_spec(spec, what="sink")
+        self.writer = BagWriter(path, topic or COMMAND_TOPIC)
+        self.name = f"bag:{path}"
+
+    def send(self, message: dict[str, Any]) -> bool:
+        self.writer.write(encode(message))
+        return True
+
+    def close(self) -> None:
+        self.writer.close()
+
+
 class DispatcherSink:
     """Hands each command straight to an in-process robot (`Dispatcher`), no middleware: what
     `miburi demo` does, and a way to test a dispatcher subclass against the live pipeline."""
@@ -101,6 +123,8 @@ def open_sink(spec: str, *, node: str = "miburi", latch: bool = False, queue_siz
         return StdoutSink()
     if spec.startswith("jsonl:") and len(spec) > 6:
         return JsonlSink(spec[6:])
+    if spec.startswith("bag:") and len(spec) > 4:
+        return BagSink(spec[4:])
     if spec.startswith("ros:"):
         from .ros1_sink import Ros1Sink
 
@@ -109,7 +133,7 @@ def open_sink(spec: str, *, node: str = "miburi", latch: bool = False, queue_siz
         from .ros2_sink import Ros2Sink
 
         return Ros2Sink(spec[5:], node=node, latch=latch, queue_size=queue_size)
-    raise MiburiError(f"sink {spec!r}: expected stdout, jsonl:FILE, ros:/topic or ros2:/topic")
+    raise MiburiError(f"sink {spec!r}: expected stdout, jsonl:FILE, bag:FILE, ros:/topic or ros2:/topic")
 
 
 def check_topic(topic: str, spec: str) -> str:

@@ -1,7 +1,7 @@
 """ROS 1 plumbing shared by the ROS image source, the command sink and robot-sim.
 
 rospy allows one `init_node` per process and never re-registers with a restarted master, so
-all rospy work happens in a child process (`miburi.live.ros1_child`) that the parent watches:
+all rospy work happens in a child process (`miburi.ros.ros1_child`) that the parent watches:
 the parent polls the master over XML-RPC (cheap, with a timeout, no rospy needed) and replaces
 the child when the master comes back — a new master pid means a restart, even one between
 polls. The parent itself never imports rospy, so it keeps recognising while ROS is down.
@@ -59,12 +59,12 @@ def master_pid(uri: str | None = None, *, timeout: float = 0.5) -> int | None:
 
 
 class RosChild:
-    """One `python -m miburi.live.ros1_child MODE ...` process with piped stdin/stdout.
+    """One `python -m miburi.ros.ros1_child MODE ...` process with piped stdin/stdout.
 
     stderr is kept (last lines) so a failure can be reported in one line."""
 
     def __init__(self, mode: str, *args: str, binary: bool = False) -> None:
-        cmd = [sys.executable, "-m", "miburi.live.ros1_child", mode, *args]
+        cmd = [sys.executable, "-m", "miburi.ros.ros1_child", mode, *args]
         env = dict(os.environ)
         env.setdefault("ROS_HOME", str(Path(os.environ.get("TMPDIR", "/tmp")) / f"miburi-ros-{os.getuid()}"))
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,

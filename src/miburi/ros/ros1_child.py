@@ -1,12 +1,12 @@
-"""The rospy side of `miburi.live.ros1`: a throw-away process per master connection.
+"""The rospy side of `miburi.ros.ros1`: a throw-away process per master connection.
 
-    python -m miburi.live.ros1_child sub-image TOPIC [--node N]   -> framed raw images on stdout
-    python -m miburi.live.ros1_child sub-string TOPIC [--node N]  -> one line per message
-    python -m miburi.live.ros1_child pub-string TOPIC [--node N] [--latch] [--queue-size Q]
+    python -m miburi.ros.ros1_child sub-image TOPIC [--node N]   -> framed raw images on stdout
+    python -m miburi.ros.ros1_child sub-string TOPIC [--node N]  -> one line per message
+    python -m miburi.ros.ros1_child pub-string TOPIC [--node N] [--latch] [--queue-size Q]
                                                                   <- one line per message on stdin
 
 Image frames are sent undecoded (4-byte big-endian header length, JSON header, pixel bytes):
-decoding by encoding happens in the parent (`miburi.live.ros_image`), without cv_bridge.
+decoding by encoding happens in the parent (`miburi.ros.image`), without cv_bridge.
 The process exits when its parent goes away (closed pipe).
 """
 
@@ -119,7 +119,7 @@ def _wait_parent() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="miburi.live.ros1_child")
+    p = argparse.ArgumentParser(prog="miburi.ros.ros1_child")
     p.add_argument("mode", choices=["sub-image", "sub-string", "pub-string"])
     p.add_argument("topic")
     p.add_argument("--node", default="miburi")
