@@ -126,7 +126,7 @@ def test_a_paused_and_resumed_run_is_bit_identical_to_an_uninterrupted_one(cache
     assert [json.loads(x)["loss"] for x in full_log] == [json.loads(x)["loss"] for x in log.read_text().splitlines()]
 
 
-def test_init_starts_from_a_trained_model_and_checks_its_classes(cached, tmp_path):
+def test_init_starts_from_a_trained_model_or_gives_its_backbone_to_other_classes(cached, tmp_path):
     first = tmp_path / "first"
     train(_cfg(cached, first, steps=10))
     out = tmp_path / "fine"
@@ -138,9 +138,16 @@ def test_init_starts_from_a_trained_model_and_checks_its_classes(cached, tmp_pat
     train(_cfg(cached, fresh, steps=2, lr=1e-12))
     assert not torch.allclose(load_tsn(fresh).state_dict()[convs[0]], a[convs[0]])
     card = json.loads((first / "card.json").read_text())
-    card["classes"] = ["a", "b", "c"]
+    card["classes"] = ["a", "b", "c"]  # another vocabulary: its backbone, a fresh classifier
     (first / "card.json").write_text(json.dumps(card))
-    with pytest.raises(MiburiError, match="--init model has classes"):
+    moved = tmp_path / "moved"
+    train(_cfg(cached, moved, steps=2, lr=1e-12, init=str(first)))
+    c = load_tsn(moved).state_dict()
+    assert all(torch.allclose(a[k], c[k], atol=1e-6) for k in convs if not k.startswith("fc."))
+    assert not torch.allclose(a["fc.weight"], c["fc.weight"])
+    card["classes"], card["length"] = list(MOTION), 3
+    (first / "card.json").write_text(json.dumps(card))
+    with pytest.raises(MiburiError, match="--init model is a small TSN of 3-field stacks"):
         train(_cfg(cached, tmp_path / "bad", steps=2, init=str(first)))
 
 

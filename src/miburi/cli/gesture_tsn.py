@@ -58,7 +58,9 @@ _TRAIN_FLAGS = [
     ("--optimizer", "optimizer", dict(choices=["sgd", "adam"], help="sgd (TSN's, momentum 0.9) or adam")),
     ("--weight-decay", "weight_decay", dict(type=float, help="default 5e-4 (TSN)")),
     ("--init", "init", dict(metavar="DIR", help="start from this trained model folder's TSN weights (e.g. to "
-                                                "fine-tune a fixed-flow model end to end)")),
+                                                "fine-tune a fixed-flow model end to end); a model of other "
+                                                "classes gives its backbone and a new classifier (your own "
+                                                "vocabulary from models/gesture/members/0)")),
     ("--rgb-weights", "rgb_weights", dict(metavar="F", help="RGB-trained backbone (e.g. ImageNet BN-Inception) "
                                                             "for cross-modality initialisation")),
     ("--partial-bn", "partial_bn", dict(choices=["auto", "on", "off"],

@@ -82,13 +82,14 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
     return clips, net, record, flow_card
 
 
-def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
-    """Start from a trained model's TSN (e.g. end-to-end fine-tuning of a fixed-flow model)."""
+def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> bool:
+    """Start from a trained model's TSN (e.g. end-to-end fine-tuning of a fixed-flow model).
+    A model of other classes gives its backbone and leaves a fresh classifier: a team's own
+    vocabulary starts from motion features learnt on many people. Returns whether it did that."""
     from miburi.gesture.tsn.modeldir import load_tsn, read_card
 
     card = read_card(cfg.init)
-    if list(card["classes"]) != list(classes):
-        raise MiburiError(f"{cfg.init}: --init model has classes {card['classes']}, {cfg.dataset} has {list(classes)}")
+    transfer = list(card["classes"]) != list(classes)
     have = (card["backbone"], int(card["length"]), card.get("consensus", "avg"))
     # an average-consensus model starts an order-consensus one: each segment's classifier begins
     # as the shared one, the same function, and fine-tuning lets them differ
@@ -99,10 +100,18 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> None:
                           f"consensus over {card['segments']} segments, this run trains a {cfg.backbone} TSN of "
                           f"{cfg.length} with {cfg.consensus} consensus over {cfg.segments}")
     state = load_tsn(cfg.init, card).state_dict()
+    if transfer:
+        state = {k: v for k, v in state.items() if not k.startswith("fc.")}
+        missing, unexpected = tsn.load_state_dict(state, strict=False)
+        if unexpected or any(not k.startswith("fc.") for k in missing):
+            raise MiburiError(f"{cfg.init}: --init model's backbone does not fit this TSN "
+                              f"({len(missing)} missing, {len(unexpected)} unexpected keys)")
+        return True
     if widen:
         state["fc.weight"] = state["fc.weight"].repeat(cfg.segments, 1)
         state["fc.bias"] = state["fc.bias"].repeat(cfg.segments)
     tsn.load_state_dict(state)
+    return False
 
 
 def _drop_redone_lines(log: Path, step: int) -> None:
@@ -163,8 +172,9 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
               dropout=cfg.dropout, consensus=cfg.consensus)
     if cfg.rgb_weights and not ckpt:
         tsn.init_from_rgb(load_state(cfg.rgb_weights))
-    if cfg.init and not ckpt:
-        _init_from(tsn, cfg, dataset.classes)
+    if cfg.init and not ckpt and _init_from(tsn, cfg, dataset.classes) and cfg.progress:
+        print(f"--init {cfg.init}: other classes, so its backbone and a new classifier for {len(dataset.classes)} "
+              "classes", flush=True)
     tsn.set_partial_bn(cfg.use_partial_bn())
     if ckpt:
         tsn.load_state_dict(ckpt["tsn"])
