@@ -59,9 +59,9 @@ def parse_shard(text: str) -> tuple[int, int]:
 
 
 def cmd_extract_flow(args) -> int:
-    from miburi.flow.methods import load_method
     from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.gesture.extract import LOG, extract_dataset
+    from miburi.gesture.tsn.rgb import RGB, load_input
 
     size = parse_size(args.size)
     if args.batch < 1:
@@ -78,7 +78,9 @@ def cmd_extract_flow(args) -> int:
     dataset = parse_gesture_spec(args.dataset).head(args.limit)
     if args.flow.lower() == "exact":
         return _extract_exact(args, dataset, size)
-    method = load_method(args.flow, weights=args.weights, width=args.width, pool=args.pool)
+    if args.flow.lower() == RGB and args.format != "npy":
+        raise MiburiError("--flow rgb caches frames, which only --format npy holds (the JPEG format is TSN's flow)")
+    method = load_input(args.flow, weights=args.weights, width=args.width, pool=args.pool)
     name = getattr(method, "model_name", None) or args.flow.lower()
     # what makes two caches differ beyond the method's name: resuming must not mix them
     tags = {"net_width": getattr(method, "width", None), "weights": Path(args.weights).name if args.weights else None}

@@ -1,8 +1,10 @@
-"""`miburi gesture fuse`: one model folder from several TSN models (late fusion of class scores)."""
+"""`miburi gesture fuse`: one model folder from several TSN models (late fusion of class scores);
+`miburi gesture fuse-scores`: the same fusion over saved evaluations (e.g. RGB and flow streams)."""
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from miburi.errors import MiburiError
 
@@ -18,17 +20,50 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="the fused model folder (new)")
     p.set_defaults(func=cmd_fuse)
 
+    q = sub.add_parser("fuse-scores", help="fuse saved evaluations' class scores (TSN's two-stream late fusion)",
+                       description="Each clip's class probabilities from several `gesture eval --json` results of "
+                                   "one data set, averaged with --weights (TSN fuses RGB and flow 1:1.5): the "
+                                   "accuracy of a fusion of models that read different inputs. The --json result "
+                                   "reads like an evaluation (`gesture compare` takes it).")
+    q.add_argument("results", nargs="+", metavar="RESULT.json")
+    q.add_argument("--weights", metavar="W,W[,...]", help="one per result (default: equal)")
+    q.add_argument("--json", metavar="F", help="write the fused evaluation here")
+    q.set_defaults(func=cmd_fuse_scores)
+
+
+def _weights(text: str | None) -> list[float] | None:
+    if not text:
+        return None
+    try:
+        return [float(w) for w in text.split(",")]
+    except ValueError:
+        raise MiburiError(f"--weights {text!r}: expected numbers, e.g. 1,1.5") from None
+
+
+def cmd_fuse_scores(args) -> int:
+    import json
+
+    from miburi.gesture.scorefusion import fuse_scores
+    from miburi.utils.atomic import atomic_write_text
+
+    if args.json and Path(args.json).is_dir():
+        raise MiburiError(f"--json {args.json}: is a folder")
+    r = fuse_scores(args.results, _weights(args.weights))
+    print(f"fused {len(args.results)} results (weights {r['weights']}): accuracy {100 * r['accuracy']:.1f} % of "
+          f"{r['videos']} clips" + (f" ({r['left_out']} scored by only some, left out)" if r["left_out"] else ""))
+    for c, acc in r["per_class"].items():
+        if acc is not None:
+            print(f"  {c:<16} {100 * acc:5.1f} %  ({r['support'][c]})")
+    if args.json:
+        atomic_write_text(args.json, json.dumps(r, indent=1) + "\n")
+    return 0
+
 
 def cmd_fuse(args) -> int:
     from miburi.gesture.tsn.fusion import save_fusion
 
     members = [m.strip() for m in args.members.split(",") if m.strip()]
-    weights = None
-    if args.weights:
-        try:
-            weights = [float(w) for w in args.weights.split(",")]
-        except ValueError:
-            raise MiburiError(f"--weights {args.weights!r}: expected numbers, e.g. 1,1.5") from None
+    weights = _weights(args.weights)
     card = save_fusion(args.out, members, weights)
     print(f"{args.out}: fusion of {len(members)} models (weights {card['weights']})", file=sys.stderr)
     return 0

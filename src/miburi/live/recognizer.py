@@ -116,12 +116,12 @@ class SnippetRecognizer:
         def score(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
             return rec.window_scores(x.to(rec.device))  # (N, C): each crop's snippets in order, bf16 inside; (D,)
 
-        def fields(flows: np.ndarray) -> np.ndarray:  # (T,2,h,w) -> (T, crops, 2, S, S)
+        def fields(flows: np.ndarray) -> np.ndarray:  # (T,C,h,w) -> (T, crops, C, S, S); C: 2 flow, 3 RGB
             return rec.test_input(torch.from_numpy(np.asarray(flows, np.float32)).to(rec.device)).transpose(0, 1).cpu().numpy()
 
-        def score_fields(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:  # (N, L, crops, 2, S, S)
-            n, length, crops = x.shape[:3]
-            return rec.crop_scores(x.permute(2, 0, 1, 3, 4, 5).reshape(crops, n, 2 * length, *x.shape[-2:]).to(rec.device))
+        def score_fields(x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:  # (N, L, crops, C, S, S)
+            n, length, crops, c = x.shape[:4]
+            return rec.crop_scores(x.permute(2, 0, 1, 3, 4, 5).reshape(crops, n, c * length, *x.shape[-2:]).to(rec.device))
 
         split = getattr(rec, "input_key", None) is not None
         return cls(score, rec.classes, flow_size=rec.flow_size, length=rec.length, snippets=rec.snippets,

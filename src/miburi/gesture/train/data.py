@@ -103,8 +103,8 @@ class CachedClips(Dataset):
     early, then again), and whole clips never teach that."""
 
     def __init__(self, items, lengths, cache, *, classes, segments: int, length: int, input_size: int, seed: int,
-                 spans: list | None = None, partial_none: float = 0.0):
-        self.items, self.lengths, self.cache = items, lengths, cache
+                 spans: list | None = None, partial_none: float = 0.0, rgb: bool = False):
+        self.items, self.lengths, self.cache, self.rgb = items, lengths, cache, rgb
         self.mirror = mirror_labels(classes)
         self.segments, self.length, self.size, self.seed = segments, length, input_size, seed
         self.names = [it.clip_id for it in items]
@@ -133,7 +133,7 @@ class CachedClips(Dataset):
                 n, label = max(stop - start, 1), self.none_label
         offsets = start + train_offsets(n, self.segments, length=self.length, rng=rng)
         stacks = torch.from_numpy(read_flow_stacks(self.cache, offsets, length=self.length, clip_id=it.clip_id))
-        x, flipped = train_transform(stacks, self.size, rng)
+        x, flipped = train_transform(stacks, self.size, rng, rgb=self.rgb)
         return {"x": x, "label": self.mirror[label] if flipped else label}
 
 

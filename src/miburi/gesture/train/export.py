@@ -12,6 +12,7 @@ from miburi.flow.profile import count_params
 from miburi.flow.train.export import machine_description
 from miburi.gesture.tsn.model import TSN
 from miburi.gesture.tsn.modeldir import save_model_dir
+from miburi.gesture.tsn.rgb import RGB, field_channels
 from miburi.gesture.tsn.sampling import TEST_SNIPPETS
 from miburi.gesture.tsn.transforms import SCALES
 
@@ -29,14 +30,17 @@ def flow_record(cfg: TSNTrainConfig, *, method: str, width: float | None, size: 
 def export_model(out: str | Path, *, cfg: TSNTrainConfig, ckpt: dict, classes: list[str], flow: dict,
                  flow_net: torch.nn.Module | None, flow_card: dict | None) -> dict:
     """Write DIR/model.safetensors, DIR/card.json and (for a network) DIR/flow.safetensors."""
-    tsn = TSN(len(classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length, consensus=cfg.consensus)
+    rgb = flow["method"] == RGB
+    tsn = TSN(len(classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length, consensus=cfg.consensus,
+              channels=field_channels(flow["method"]))
     tsn.load_state_dict(ckpt["tsn"])
     card = {
         "classes": list(classes), "backbone": cfg.backbone, "segments": cfg.segments, "length": cfg.length,
         "consensus": cfg.consensus,
         "input_size": cfg.input_size, "test_snippets": TEST_SNIPPETS, "flow": flow,
-        "input": {"camera": "affine", "train_scales": list(SCALES), "train_positions": "inner",
-                  "values": "clip(f, +-20 px) * 255/40, px of the flow size"},
+        "modality": RGB if rgb else "flow",
+        "input": {"camera": None if rgb else "affine", "train_scales": list(SCALES), "train_positions": "inner",
+                  "values": "frame 0..255 - 127.5" if rgb else "clip(f, +-20 px) * 255/40, px of the flow size"},
         "dataset": cfg.dataset, "steps": int(ckpt["step"]), "train_accuracy": ckpt.get("train_accuracy"),
         "params": {"tsn": count_params(tsn), "flow": count_params(flow_net) if flow_net is not None else 0},
         "dropout": cfg.dropout, "partial_none": cfg.partial_none, "optimizer": cfg.optimizer, "lr": cfg.lr, "batch": cfg.batch, "seed": cfg.seed,

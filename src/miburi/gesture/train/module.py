@@ -20,6 +20,7 @@ from miburi.flow.metrics import epe_map
 from miburi.flow.pooled import pool_flow
 from miburi.gesture.tsn.flowstack import compute_flow, frames_tensor
 from miburi.gesture.tsn.model import TSN
+from miburi.gesture.tsn.rgb import RGB
 from miburi.gesture.tsn.transforms import mirror_labels, train_transform
 
 from .config import CLIP_GRAD, TSNTrainConfig, lr_at
@@ -111,9 +112,10 @@ class TSNTrainModule(L.LightningModule):
             # the flow is pooled for the TSN (--flow-pool): compare on the pooled grid
             gt = pool_flow(gt.flatten(0, 1), self.cfg.flow_pool)
             epe = epe_map(pred.flatten(0, 1), gt).mean()
-        stacks = flow.reshape(b, k, 2 * length, *flow.shape[-2:])
+        stacks = flow.reshape(b, k, flow.shape[1] * length, *flow.shape[-2:])
         step = int(batch["step"])
-        out = [train_transform(stacks[j], self.cfg.input_size, sample_rng(self.cfg.seed, step, int(i), 2))
+        rgb = getattr(self.flow_net, "model_name", None) == RGB
+        out = [train_transform(stacks[j], self.cfg.input_size, sample_rng(self.cfg.seed, step, int(i), 2), rgb=rgb)
                for j, i in enumerate(batch["index"])]
         flipped = torch.tensor([f for _, f in out], device=batch["label"].device)
         labels = torch.where(flipped, self.mirror.to(batch["label"].device)[batch["label"]], batch["label"])

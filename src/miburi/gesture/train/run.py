@@ -17,6 +17,7 @@ from miburi.flow.train.checkpoint import clean_stale_temps
 from miburi.flow.train.config import accelerator, resolve_precision
 from miburi.flow.train.run import _quiet_lightning
 from miburi.gesture.tsn.model import TSN
+from miburi.gesture.tsn.rgb import RGB, field_channels, load_input
 from miburi.utils.atomic import atomic_write_text
 
 from .config import FIXED_ON_RESUME, TSNTrainConfig
@@ -55,18 +56,16 @@ def _flow_setup(cfg: TSNTrainConfig, dataset):
                               f"but {cfg.cache_dir} was extracted with {method!r}")
         from miburi.flow.classical import list_classical
 
-        if method not in list_classical() and not cfg.flow_weights:
+        if method not in list_classical() + [RGB] and not cfg.flow_weights:
             print(f"miburi: warning: {cfg.cache_dir} holds {method} flow; without --flow-weights the exported "
                   "model cannot compute that flow itself (not deployable)", file=sys.stderr)
         clips = CachedClips(items, lengths, cfg.cache_dir, classes=dataset.classes, segments=cfg.segments, length=cfg.length,
                             input_size=cfg.input_size, seed=cfg.seed, partial_none=cfg.partial_none,
-                            spans=gesture_spans(dataset, items) if cfg.partial_none > 0 else None)
+                            spans=gesture_spans(dataset, items) if cfg.partial_none > 0 else None, rgb=method == RGB)
         size = (int(marker["width"]), int(marker["height"]))
         record = flow_record(cfg, method=method, width=flow_card.get("width"), size=size, pool=int(marker.get("pool") or 1))
         return clips, None, record, flow_card
-    from miburi.flow.methods import load_method
-
-    net = load_method(cfg.flow, weights=cfg.flow_weights, pool=cfg.flow_pool)
+    net = load_input(cfg.flow, weights=cfg.flow_weights, pool=cfg.flow_pool)
     method = getattr(net, "model_name", None) or cfg.flow.lower()
     trainable = any(True for _ in net.parameters())
     if cfg.end_to_end and not trainable:
@@ -169,6 +168,7 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
 
     torch.manual_seed(cfg.seed)  # the initial weights
     tsn = TSN(len(dataset.classes), backbone=cfg.backbone, segments=cfg.segments, length=cfg.length,
+              channels=field_channels(flow["method"]),
               dropout=cfg.dropout, consensus=cfg.consensus)
     if cfg.rgb_weights and not ckpt:
         tsn.init_from_rgb(load_state(cfg.rgb_weights))

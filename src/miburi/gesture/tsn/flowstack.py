@@ -26,10 +26,10 @@ def compute_flow(method: torch.nn.Module, img1: torch.Tensor, img2: torch.Tensor
 
 
 def stack_fields(fields: torch.Tensor, index: torch.Tensor | np.ndarray) -> torch.Tensor:
-    """fields (F,2,H,W), index (S,L) of fields -> (S, 2L, H, W), channels x1,y1,x2,y2,..."""
+    """fields (F,C,H,W), index (S,L) of fields -> (S, C*L, H, W), channels x1,y1,x2,y2,... (C=2)"""
     idx = torch.as_tensor(np.asarray(index), dtype=torch.long, device=fields.device)
     s, l = idx.shape
-    return fields[idx.reshape(-1)].reshape(s, 2 * l, *fields.shape[-2:])
+    return fields[idx.reshape(-1)].reshape(s, fields.shape[1] * l, *fields.shape[-2:])
 
 
 def eval_stacks(method: torch.nn.Module, frames: np.ndarray, *, snippets: int, length: int,

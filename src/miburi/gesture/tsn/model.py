@@ -35,10 +35,12 @@ def create_backbone(name: str, in_channels: int) -> nn.Module:
 
 
 class TSN(nn.Module):
-    """forward(x (B, K, 2L, H, W)) -> consensus logits (B, classes); `predict` adds the softmax."""
+    """forward(x (B, K, C*L, H, W)) -> consensus logits (B, classes); `predict` adds the softmax.
+    `channels` per field: 2 for flow (x, y), 3 for TSN's RGB stream (rgb.py, length 1)."""
 
     def __init__(self, num_classes: int, *, backbone: str = "bninception", segments: int = 3, length: int = 5,
-                 dropout: float = DROPOUT, partial_bn: bool = False, consensus: str = "avg") -> None:
+                 dropout: float = DROPOUT, partial_bn: bool = False, consensus: str = "avg",
+                 channels: int = 2) -> None:
         super().__init__()
         if num_classes < 2:
             raise MiburiError(f"TSN needs at least 2 classes, got {num_classes}")
@@ -46,9 +48,11 @@ class TSN(nn.Module):
             raise MiburiError(f"segments and length must be >= 1, got {segments} and {length}")
         if consensus not in CONSENSUS:
             raise MiburiError(f"consensus must be one of {', '.join(CONSENSUS)}, got {consensus!r}")
+        if channels not in (2, 3):
+            raise MiburiError(f"a field has 2 (flow) or 3 (RGB) channels, got {channels}")
         self.backbone_name, self.segments, self.length = backbone, int(segments), int(length)
-        self.num_classes, self.consensus = int(num_classes), consensus
-        self.base = create_backbone(backbone, 2 * self.length)
+        self.num_classes, self.consensus, self.channels = int(num_classes), consensus, int(channels)
+        self.base = create_backbone(backbone, self.channels * self.length)
         self.dropout = nn.Dropout(p=dropout)
         heads = self.segments if consensus == "order" else 1
         self.fc = nn.Linear(self.base.out_features, heads * self.num_classes)
@@ -58,7 +62,7 @@ class TSN(nn.Module):
 
     @property
     def in_channels(self) -> int:
-        return 2 * self.length
+        return self.channels * self.length
 
     def snippet_scores(self, x: torch.Tensor) -> torch.Tensor:
         """(B, N, 2L, H, W) -> per-snippet logits (B, N, classes), N snippets of any number,

@@ -21,6 +21,7 @@ from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path, atomic_write_text
 
 from .model import TSN
+from .rgb import RGB, field_channels
 
 FORMAT = "miburi-tsn/2"  # /2: camera-compensated input (transforms.compensate_camera); /1 models lack it
 OLD_FORMATS = ("miburi-tsn/1",)
@@ -122,7 +123,8 @@ def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
     d = Path(path)
     card = card or read_card(d)
     tsn = TSN(len(card["classes"]), backbone=card["backbone"], segments=int(card["segments"]),
-              length=int(card["length"]), consensus=card.get("consensus", "avg"))
+              length=int(card["length"]), consensus=card.get("consensus", "avg"),
+              channels=field_channels(card["flow"]["method"]))
     try:
         missing, unexpected = tsn.load_state_dict(load_state(d / MODEL), strict=False)
     except RuntimeError as exc:  # a tensor of another shape: the card's classes, length or backbone are not the weights'
@@ -136,8 +138,8 @@ def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
 
 
 def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
-    """The card's flow method, with the folder's own weights for a network."""
-    from miburi.flow.methods import load_method
+    """The card's flow method (or `rgb`), with the folder's own weights for a network."""
+    from .rgb import load_input as load_method
 
     d = Path(path)
     card = card or read_card(d)
@@ -157,6 +159,8 @@ def check_deployable(path: str | Path, card: dict) -> None:
     from miburi.flow.classical import list_classical
 
     flow = card["flow"]
+    if flow["method"] == RGB:
+        return
     if flow["method"] == "exact":
         raise MiburiError(f"{path}: trained on exact (ground-truth) flow, which no method computes from frames; "
                           "score it on a cache of exact flow (`miburi gesture eval --flow-cache DIR`)")

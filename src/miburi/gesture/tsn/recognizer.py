@@ -20,6 +20,7 @@ from .familiar import Familiarity
 from .flowstack import eval_stacks
 from .model import TSN
 from .modeldir import load_flow, load_tsn, read_card
+from .rgb import RGB
 from .sampling import TEST_SNIPPETS
 from .transforms import test_transform
 
@@ -56,8 +57,8 @@ class ClipScorer:
     def predict_stacks(self, stacks: torch.Tensor | np.ndarray) -> tuple[np.ndarray, float]:
         """(N, 2L, H, W) flow stacks in px of the card's flow grid -> (probabilities, seconds)."""
         x = torch.as_tensor(np.asarray(stacks, np.float32)).to(self.device)
-        if x.ndim != 4 or x.shape[1] != 2 * self.length:
-            raise DataError(f"flow stacks must be (N, {2 * self.length}, H, W), got {tuple(x.shape)}")
+        if x.ndim != 4 or x.shape[1] != self.in_channels:
+            raise DataError(f"flow stacks must be (N, {self.in_channels}, H, W), got {tuple(x.shape)}")
         t0 = time.perf_counter()
         with torch.inference_mode():
             probs = self._classify(x)
@@ -93,6 +94,8 @@ class Recognizer(ClipScorer):
         self.classes: list[str] = list(card["classes"])
         self.flow_size = tuple(int(v) for v in card["flow"]["size"])  # (W, H)
         self.input_size, self.length = int(card["input_size"]), int(card["length"])
+        self.rgb = card["flow"]["method"] == RGB  # TSN's RGB stream: frames, not flow (rgb.py)
+        self.in_channels = self.tsn.in_channels
         self.bf16, self.batch = _bf16(precision, self.device), int(batch)
         self.last_timing: dict[str, float] = {}
         self.familiarity = familiarity  # how like the training clips a clip is (familiar.py); None: not fitted
@@ -149,11 +152,11 @@ class Recognizer(ClipScorer):
     def test_input(self, stacks: torch.Tensor) -> torch.Tensor:
         """(crops, N, 2L, S, S): camera motion removed, rescaled, cropped; a fusion whose members
         share `input_key` computes it once (it is ~a third of a window's time on the CPU)."""
-        return test_transform(stacks, self.input_size, crops=self.crops)
+        return test_transform(stacks, self.input_size, crops=self.crops, rgb=self.rgb)
 
     @property
-    def input_key(self) -> tuple[int, int]:
-        return self.input_size, self.crops
+    def input_key(self) -> tuple[int, int, bool]:
+        return self.input_size, self.crops, self.rgb
 
     @torch.no_grad()
     def crop_scores(self, x: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:

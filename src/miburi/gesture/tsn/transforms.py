@@ -39,8 +39,9 @@ def scale_size(size: int) -> int:
     return int(round(size * TSN_SCALE))
 
 
-def normalize(flow: torch.Tensor) -> torch.Tensor:
-    return flow.clamp(-BOUND, BOUND) * (255.0 / (2 * BOUND))
+def normalize(flow: torch.Tensor, *, rgb: bool = False) -> torch.Tensor:
+    """Flow px -> ±127.5 as TSN's JPEG flow; RGB 0..255 -> the same range, centred."""
+    return flow - 127.5 if rgb else flow.clamp(-BOUND, BOUND) * (255.0 / (2 * BOUND))
 
 
 def _affine_basis(h: int, w: int, device) -> torch.Tensor:
@@ -77,9 +78,12 @@ def compensate_camera(x: torch.Tensor, *, iters: int = 3, samples: int = 600) ->
     return x - cam.to(x.dtype)
 
 
-def flip(x: torch.Tensor) -> torch.Tensor:
-    """Mirror horizontally; a mirrored motion runs the other way, so x-flow changes sign."""
+def flip(x: torch.Tensor, *, rgb: bool = False) -> torch.Tensor:
+    """Mirror horizontally; a mirrored motion runs the other way, so x-flow changes sign (a
+    mirrored frame is just mirrored)."""
     out = torch.flip(x, dims=[-1])
+    if rgb:
+        return out
     sign = torch.ones(x.shape[-3], dtype=x.dtype, device=x.device)
     sign[0::2] = -1
     return out * sign[:, None, None]
@@ -138,14 +142,15 @@ def multiscale_crop(x: torch.Tensor, size: int, rng: np.random.Generator, *, sca
 
 
 def train_transform(x: torch.Tensor, size: int, rng: np.random.Generator, *,
-                    scales=SCALES, positions: str = "inner") -> tuple[torch.Tensor, bool]:
+                    scales=SCALES, positions: str = "inner", rgb: bool = False) -> tuple[torch.Tensor, bool]:
     """(N, 2L, H, W) px -> ((N, 2L, size, size) network input, mirrored?): camera motion
     removed, rescale, multi-scale crop, flip with p=0.5. The caller must know about the flip:
-    mirroring turns some gestures into others (on-the-left <-> on-the-right), see `mirror_labels`."""
-    x = compensate_camera(x)
+    mirroring turns some gestures into others (on-the-left <-> on-the-right), see `mirror_labels`.
+    `rgb`: (N, 3, H, W) frames, kept as they are (no camera motion to remove)."""
+    x = x if rgb else compensate_camera(x)
     x = multiscale_crop(rescale(x, scale_size(size)), size, rng, scales=scales, positions=positions)
     flipped = bool(rng.random() < 0.5)
-    return normalize(flip(x) if flipped else x), flipped
+    return normalize(flip(x, rgb=rgb) if flipped else x, rgb=rgb), flipped
 
 
 MIRROR_PAIRS = (("on-the-left", "on-the-right"),)
@@ -164,28 +169,28 @@ def mirror_labels(classes) -> list[int]:
     return out
 
 
-def center_crop(x: torch.Tensor, size: int) -> torch.Tensor:
+def center_crop(x: torch.Tensor, size: int, *, rgb: bool = False) -> torch.Tensor:
     """(N, 2L, H, W) px -> (N, 2L, size, size): TSN's test input (scale to 256, centre 224),
     camera motion removed as in training."""
-    x = rescale(compensate_camera(x), scale_size(size))
+    x = rescale(x if rgb else compensate_camera(x), scale_size(size))
     h, w = x.shape[-2:]
     oy, ox = (h - size) // 2, (w - size) // 2
-    return normalize(x[..., oy:oy + size, ox:ox + size])
+    return normalize(x[..., oy:oy + size, ox:ox + size], rgb=rgb)
 
 
-def ten_crop(x: torch.Tensor, size: int) -> torch.Tensor:
+def ten_crop(x: torch.Tensor, size: int, *, rgb: bool = False) -> torch.Tensor:
     """(N, 2L, H, W) px -> (10, N, 2L, size, size): 4 corners + centre, and their mirrors."""
-    x = rescale(compensate_camera(x), scale_size(size))
+    x = rescale(x if rgb else compensate_camera(x), scale_size(size))
     h, w = x.shape[-2:]
     crops = [x[..., oy:oy + size, ox:ox + size] for ox, oy in _fixed_offsets(w, h, size, size, more=False)]
-    crops += [flip(c) for c in crops]
-    return normalize(torch.stack(crops))
+    crops += [flip(c, rgb=rgb) for c in crops]
+    return normalize(torch.stack(crops), rgb=rgb)
 
 
-def test_transform(x: torch.Tensor, size: int, *, crops: int = 1) -> torch.Tensor:
+def test_transform(x: torch.Tensor, size: int, *, crops: int = 1, rgb: bool = False) -> torch.Tensor:
     """(crops, N, 2L, size, size) for 1 (centre) or 10 crops."""
     if crops == 1:
-        return center_crop(x, size)[None]
+        return center_crop(x, size, rgb=rgb)[None]
     if crops == 10:
-        return ten_crop(x, size)
+        return ten_crop(x, size, rgb=rgb)
     raise ValueError(f"crops must be 1 or 10, got {crops}")

@@ -1,0 +1,63 @@
+"""Late fusion of saved evaluations, as TSN fuses its two streams (its eval_scores.py): each
+clip's class scores from several `gesture eval --json` results, averaged with weights. It
+measures a fusion of models that read different inputs (RGB frames and flow) before any of it
+is built into one model; the result reads like an evaluation (`gesture compare` takes it)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from miburi.errors import MiburiError
+
+
+def _load(path: str | Path) -> dict:
+    p = Path(path)
+    try:
+        r = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise MiburiError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise MiburiError(f"{p}: not a readable JSON result ({exc})") from None
+    videos = r.get("per_video") if isinstance(r, dict) else None
+    if not isinstance(videos, list) or not videos or any(not isinstance(v.get("probs"), list) for v in videos):
+        raise MiburiError(f"{p}: no per-clip class scores (a `miburi gesture eval --json` result has them)")
+    return r
+
+
+def fuse_scores(paths: list[str | Path], weights: list[float] | None = None) -> dict:
+    """The fused evaluation over the clips every result scored."""
+    if len(paths) < 2:
+        raise MiburiError(f"score fusion needs at least 2 results, got {len(paths)}")
+    weights = [1.0] * len(paths) if weights is None else [float(w) for w in weights]
+    if len(weights) != len(paths) or any(not w > 0 for w in weights):
+        raise MiburiError(f"--weights: one positive weight per result ({len(paths)}), got {weights}")
+    results = [_load(p) for p in paths]
+    first = results[0]
+    for p, r in zip(paths[1:], results[1:]):
+        if r.get("classes") != first.get("classes"):
+            raise MiburiError(f"{p}: classes {r.get('classes')} differ from {paths[0]}'s {first.get('classes')}")
+        if r.get("dataset") != first.get("dataset"):
+            raise MiburiError(f"{p}: scored {r.get('dataset')}, {paths[0]} scored {first.get('dataset')}")
+    tables = [{v["clip_id"]: v for v in r["per_video"]} for r in results]
+    shared = [c for c in tables[0] if all(c in t for t in tables[1:])]
+    if not shared:
+        raise MiburiError(f"{', '.join(map(str, paths))}: no clip scored by all of them")
+    classes = list(first["classes"])
+    w = np.asarray(weights) / np.sum(weights)
+    confusion = np.zeros((len(classes), len(classes)), np.int64)
+    videos = []
+    for clip in shared:
+        probs = sum(wi * np.asarray(t[clip]["probs"], np.float64) for wi, t in zip(w, tables))
+        label, pred = tables[0][clip]["label"], classes[int(np.argmax(probs))]
+        confusion[classes.index(label), classes.index(pred)] += 1
+        videos.append({"clip_id": clip, "label": label, "predicted": pred, "confidence": float(probs.max()),
+                       "probs": [round(float(v), 5) for v in probs]})
+    support = confusion.sum(axis=1)
+    return {"accuracy": float(np.trace(confusion) / len(shared)), "videos": len(shared), "classes": classes,
+            "per_class": {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(classes)},
+            "support": {c: int(s) for c, s in zip(classes, support)}, "confusion": confusion.tolist(),
+            "dataset": first.get("dataset"), "fused": [str(p) for p in paths], "weights": list(map(float, weights)),
+            "left_out": sum(len(t) for t in tables) - len(shared) * len(tables), "per_video": videos}
