@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from miburi.errors import MiburiError
+from miburi.gesture.tsn.fusion import fusion_weights
 
 
 def _load(path: str | Path) -> dict:
@@ -29,11 +30,7 @@ def _load(path: str | Path) -> dict:
 
 def fuse_scores(paths: list[str | Path], weights: list[float] | None = None) -> dict:
     """The fused evaluation over the clips every result scored."""
-    if len(paths) < 2:
-        raise MiburiError(f"score fusion needs at least 2 results, got {len(paths)}")
-    weights = [1.0] * len(paths) if weights is None else [float(w) for w in weights]
-    if len(weights) != len(paths) or any(not w > 0 for w in weights):
-        raise MiburiError(f"--weights: one positive weight per result ({len(paths)}), got {weights}")
+    weights = fusion_weights(weights, len(paths), what="result")
     results = [_load(p) for p in paths]
     first = results[0]
     for p, r in zip(paths[1:], results[1:]):

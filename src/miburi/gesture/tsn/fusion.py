@@ -42,14 +42,20 @@ def _flow_key(card: dict) -> dict:
     return {"method": f.get("method"), "size": list(f.get("size") or []), "pool": int(f.get("pool") or 1)}
 
 
+def fusion_weights(weights: list[float] | None, count: int, *, what: str = "member") -> list[float]:
+    """One positive weight per fused part (equal when None); at least two parts."""
+    if count < 2:
+        raise MiburiError(f"a fusion needs at least 2 {what}s, got {count}")
+    weights = [1.0] * count if weights is None else [float(w) for w in weights]
+    if len(weights) != count or any(not w > 0 for w in weights):
+        raise MiburiError(f"--weights: one positive weight per {what} ({count}), got {weights}")
+    return weights
+
+
 def save_fusion(out: str | Path, members: list[str | Path], weights: list[float] | None = None) -> dict:
     """Copy the member folders into OUT/members/ and write the fusion card (last). Members must
     read the same snippets of the same flow: one flow computation feeds them all."""
-    if len(members) < 2:
-        raise MiburiError(f"a fusion needs at least 2 members, got {len(members)}")
-    weights = [1.0] * len(members) if weights is None else [float(w) for w in weights]
-    if len(weights) != len(members) or any(not w > 0 for w in weights):
-        raise MiburiError(f"--weights: one positive weight per member ({len(members)}), got {weights}")
+    weights = fusion_weights(weights, len(members))
     cards = [read_card(m) for m in members]
     for m, c in zip(members[1:], cards[1:]):
         for key, want, have in (("classes", cards[0]["classes"], c["classes"]), ("length", cards[0]["length"], c["length"]),
