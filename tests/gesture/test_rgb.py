@@ -61,7 +61,8 @@ def test_rgb_stream_trains_evaluates_and_fuses_with_saved_scores(tmp_path, capsy
     assert "only --format npy" in capsys.readouterr().err
     assert main(["gesture", "extract-flow", "--dataset", spec, "--flow", "rgb", "--size", f"{W}x{H}", "--format", "npy",
                  "--out", str(cache), "--quiet"]) == 0
-    assert np.load(next(cache.rglob("flow.npy"))).shape == (9, 3, H, W)  # one frame per pair, three channels
+    arr = np.load(next(cache.rglob("flow.npy")))
+    assert arr.shape == (9, 3, H, W) and arr.dtype == np.uint8  # one frame per pair, three channels, as bytes
     assert main(["gesture", "train", "--dataset", spec, "--flow", f"cache:{cache}", "--length", "1", "--segments", "3",
                  "--input-size", "32", "--dropout", "0", "--optimizer", "adam", "--lr", "0.003", "--batch", "4",
                  "--steps", "40", "--out", str(model), "--quiet"]) == 0

@@ -24,6 +24,7 @@ from miburi.flow.frames import pair_flow
 from miburi.gesture.data.base import GestureDataset, VideoItem
 from miburi.gesture.data.video import Size, iter_frames, probe_video
 from miburi.gesture.flowcache import ClipWriter, clear_clip, clip_dir, read_marker
+from miburi.gesture.tsn.rgb import RGB
 
 LOG = "extract_log.jsonl"
 
@@ -65,7 +66,7 @@ def extract_clip(method: torch.nn.Module, item: VideoItem, out: str | Path, *, m
     the marker and must match on resume."""
     device = torch.device(device)
     target = clip_dir(out, item.clip_id)
-    writer = ClipWriter(target, fmt)
+    writer = ClipWriter(target, fmt, dtype=np.uint8 if method_name == RGB else np.float16)  # frames are bytes
     t_decode = t_flow = t_write = 0.0
     frames: list[np.ndarray] = []
     n_frames = 0

@@ -3,7 +3,8 @@
 ``DIR/<clip_id>/flow_x_00001.jpg``, ``flow_y_00001.jpg`` ... one greyscale JPEG (quality 95)
 per consecutive frame pair, ±20 px mapped linearly onto 0..255 as TSN's dense_flow does, so
 caches from the original tools and from here are interchangeable; or ``flow.npy`` (T-1,2,H,W)
-float16 where the 0.157 px quantisation step matters. ``.done`` (JSON) is written last and
+float16 where the 0.157 px quantisation step matters (uint8 (T-1,3,H,W) for TSN's RGB
+stream: the frames themselves). ``.done`` (JSON) is written last and
 atomically: a clip without it is incomplete and is never read.
 
 Round-trip error: npy float16 is within 1e-2 px for |flow| < 20 (float16 has 11 bits). JPEG
@@ -75,10 +76,10 @@ def clear_clip(path: str | os.PathLike) -> None:
 class ClipWriter:
     """Writes one clip's flow in batches; `finish` makes it visible to readers."""
 
-    def __init__(self, path: str | os.PathLike, fmt: str = "jpg") -> None:
+    def __init__(self, path: str | os.PathLike, fmt: str = "jpg", *, dtype=np.float16) -> None:
         if fmt not in FORMATS:
             raise DataError(f"flow cache format must be {' or '.join(FORMATS)}, got {fmt!r}")
-        self.path, self.fmt, self.count = Path(path), fmt, 0
+        self.path, self.fmt, self.count, self.dtype = Path(path), fmt, 0, dtype
         self._chunks: list[np.ndarray] = []
         clear_clip(self.path)
         self.path.mkdir(parents=True, exist_ok=True)
@@ -86,7 +87,7 @@ class ClipWriter:
     def write(self, flows: np.ndarray) -> None:
         """flows: (N,2,H,W) float pixels, the next N pairs."""
         if self.fmt == "npy":
-            self._chunks.append(np.asarray(flows, np.float16))
+            self._chunks.append(np.asarray(np.round(flows) if self.dtype == np.uint8 else flows, self.dtype))
         else:
             q = quantize(flows)
             params = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
@@ -100,7 +101,7 @@ class ClipWriter:
     def finish(self, marker: dict) -> dict:
         if self.fmt == "npy":
             with atomic_path(self.path / NPY) as tmp:
-                np.save(tmp, np.concatenate(self._chunks) if self._chunks else np.zeros((0, 2, 1, 1), np.float16))
+                np.save(tmp, np.concatenate(self._chunks) if self._chunks else np.zeros((0, 2, 1, 1), self.dtype))
             self._chunks = []
         record = dict(marker, format=self.fmt, pairs=self.count, bound=BOUND)
         atomic_write_text(self.path / DONE, json.dumps(record, indent=1, sort_keys=True) + "\n")
