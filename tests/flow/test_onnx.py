@@ -7,9 +7,10 @@ pytest.importorskip("onnxruntime", reason="onnxruntime not installed (pip instal
 pytest.importorskip("onnxscript", reason="onnxscript not installed (pip install 'miburi[onnx]')")
 
 from miburi.cli.main import main  # noqa: E402
+from miburi.flow.inference import relative_error  # noqa: E402
 from miburi.flow.models import create_model  # noqa: E402
 from miburi.flow.onnx_export import run_session, session  # noqa: E402
-from miburi.flow.runtime import prepare, relative_error  # noqa: E402
+from miburi.flow.runtime import prepare  # noqa: E402
 from miburi.flow.weights import save_weights  # noqa: E402
 
 

@@ -7,10 +7,11 @@ import torch
 
 from miburi.errors import MiburiError
 from miburi.flow.classical import create_classical
+from miburi.flow.inference import fold_batchnorm, relative_error
 from miburi.flow.models import create_model
 from miburi.flow.precision import cpu_has_bf16
 from miburi.flow.profile import count_flops
-from miburi.flow.runtime import StreamingFlow, fold_batchnorm, prepare, relative_error
+from miburi.flow.runtime import StreamingFlow, prepare
 
 BF16_REL_ERR = 3e-2  # max |bf16 - fp32| / max |fp32| for these random-weight nets (measured 0.5-2.4%)
 

@@ -228,13 +228,13 @@ def test_end_to_end_trains_the_flow_network_and_eval_reports(generated, videos, 
 
 def test_recognizer_predicts_from_frames(videos, tmp_path):
     from miburi.gesture.data.video import read_video
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
     out = tmp_path / "fixed"
     train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
                          backbone="small", input_size=32, batch=2, steps=1, progress=False))
     assert read_card(out)["flow"]["weights"] is None  # a classical method needs none
-    rec = Recognizer.from_dir(out, crops=10, snippets=4)
+    rec = open_recognizer(out, crops=10, snippets=4)
     probs, seconds = rec.predict(read_video(videos / "train" / "up" / "v0.mp4", size=(2 * W, 2 * H)))
     assert probs.shape == (2,) and abs(float(probs.sum()) - 1) < 1e-4 and seconds > 0
     assert rec.label(probs) in ("down", "up") and rec.last_timing["flow"] > 0
@@ -263,13 +263,13 @@ class _DiesAfter:
 def test_a_killed_evaluation_resumes_from_its_journal(videos, tmp_path, capsys):
     from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.gesture.train.evaluate import evaluate, open_journal
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
     out = tmp_path / "model"
     train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
                          backbone="small", input_size=32, batch=2, steps=1, progress=False))
     spec = f"folder:{videos / 'train'}"
-    data, rec = parse_gesture_spec(spec), Recognizer.from_dir(out, snippets=3)
+    data, rec = parse_gesture_spec(spec), open_recognizer(out, snippets=3)
     whole = evaluate(rec, data, progress=False)
 
     report = tmp_path / "eval.json"
@@ -288,7 +288,7 @@ def test_a_killed_evaluation_resumes_from_its_journal(videos, tmp_path, capsys):
     assert [v["clip_id"] for v in res["per_video"]] == [it.clip_id for it in data.items]
 
     with pytest.raises(MiburiError, match="journal of another evaluation.*snippets"):  # never mixes settings
-        open_journal(report, Recognizer.from_dir(out, snippets=5), data, out)
+        open_journal(report, open_recognizer(out, snippets=5), data, out)
 
     rc = main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(out), "--json", str(report),
                "--snippets", "3", "--quiet"])
@@ -300,9 +300,9 @@ def test_unusable_splits_are_clear_errors(tmp_path):
     with pytest.raises(MiburiError, match="no videos"):
         check_labels(GestureDataset("miburi:X:test", ["a", "b"], []))
     with pytest.raises(MiburiError, match="not a gesture model folder"):
-        from miburi.gesture.tsn.recognizer import Recognizer
+        from miburi.gesture.tsn.opening import open_recognizer
 
-        Recognizer.from_dir(tmp_path)
+        open_recognizer(tmp_path)
     with pytest.raises(MiburiError, match="end-to-end"):
         TSNTrainConfig(dataset="x", flow="cache:/tmp", out="o", end_to_end=True)
 
@@ -416,7 +416,7 @@ def test_an_average_consensus_model_starts_an_order_consensus_run_as_the_same_fu
 def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, capsys):
     """`gesture familiar` writes the folder's familiarity; the model then carries it (eval counts
     the clips it would reject) and live spotting reads it (SnippetRecognizer.from_tsn)."""
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
     from miburi.live.recognizer import SnippetRecognizer
 
     out = tmp_path / "model"
@@ -426,7 +426,7 @@ def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, caps
                  "--calibrate-cache", cache, "--margin", "1.5", "--snippets", "3", "--quiet"]) == 0
     entry = read_card(out)["familiarity"]
     assert entry["margin"] == 1.5 and entry["threshold"] == pytest.approx(1.5 * entry["distances"]["calibration"]["max"], rel=1e-3)
-    rec = Recognizer.from_dir(out, with_flow=False, snippets=3)
+    rec = open_recognizer(out, with_flow=False, snippets=3)
     assert rec.familiarity is not None and rec.familiarity.threshold == pytest.approx(entry["threshold"], rel=1e-6)
     report = tmp_path / "eval.json"
     assert main(["gesture", "eval", "--dataset", spec, "--checkpoint", str(out), "--flow-cache", cache, "--snippets", "3",
@@ -446,7 +446,7 @@ def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, caps
 @pytest.mark.slow
 def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path, capsys):
     from miburi.gesture.flowcache import read_flow_stacks
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     train(_cfg(cached, a, steps=10))
@@ -454,8 +454,8 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     train(_cfg(cached, c, steps=10, length=3))
     fused = tmp_path / "fused"
     assert main(["gesture", "fuse", "--members", f"{a},{b}", "--weights", "1,3", "--out", str(fused)]) == 0
-    rec = Recognizer.from_dir(fused, with_flow=False, snippets=3)
-    ra, rb = (Recognizer.from_dir(m, with_flow=False, snippets=3) for m in (a, b))
+    rec = open_recognizer(fused, with_flow=False, snippets=3)
+    ra, rb = (open_recognizer(m, with_flow=False, snippets=3) for m in (a, b))
     stacks = torch.from_numpy(read_flow_stacks(cached / "cache", [0, 3, 6], clip_id="up/c1"))
     (sa, fa), (sb, _) = ra.window_scores(stacks), rb.window_scores(stacks)
     want = torch.softmax((0.25 * sa + 0.75 * sb).mean(dim=0), dim=-1).numpy()
@@ -481,7 +481,7 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     card["members"][1] = "../../a"
     (fused / "card.json").write_text(json.dumps(card))
     with pytest.raises(MiburiError, match="outside"):
-        Recognizer.from_dir(fused, with_flow=False)
+        open_recognizer(fused, with_flow=False)
 
 
 def test_eval_counts_a_truncated_video_as_failed(videos, tmp_path):
@@ -492,7 +492,7 @@ def test_eval_counts_a_truncated_video_as_failed(videos, tmp_path):
 
     from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.gesture.train.evaluate import evaluate
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
     root = tmp_path / "set"
     shutil.copytree(videos / "train", root)
@@ -502,7 +502,7 @@ def test_eval_counts_a_truncated_video_as_failed(videos, tmp_path):
     train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(W, H), out=str(out),
                          backbone="small", input_size=32, batch=2, steps=1, progress=False))
     warnings: list[str] = []
-    res = evaluate(Recognizer.from_dir(out, snippets=3), parse_gesture_spec(f"folder:{root}"), progress=False,
+    res = evaluate(open_recognizer(out, snippets=3), parse_gesture_spec(f"folder:{root}"), progress=False,
                    warn=warnings.append)
     assert res["videos"] == 3 and len(res["failed"]) == 1 and res["failed"][0].endswith("v1.mp4")
     assert any("truncated" in w and "counted as failed" in w for w in warnings)

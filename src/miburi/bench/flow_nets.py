@@ -12,9 +12,10 @@ import importlib.util
 
 import torch
 
+from miburi.flow.inference import relative_error
 from miburi.flow.models import create_model
 from miburi.flow.profile import count_flops, count_params
-from miburi.flow.runtime import prepare, relative_error
+from miburi.flow.runtime import prepare
 
 from .ceilings import ceiling
 from .inputs import bench_pair

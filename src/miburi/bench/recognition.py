@@ -119,6 +119,7 @@ def _recognizer(name: str, width: float | None, shipped: tuple[Path | None, dict
     from miburi.flow.methods import load_method
     from miburi.gesture.tsn.model import TSN
     from miburi.gesture.tsn.modeldir import load_tsn
+    from miburi.gesture.tsn.opening import open_recognizer
     from miburi.gesture.tsn.recognizer import Recognizer
 
     d, card, _ = shipped
@@ -128,7 +129,7 @@ def _recognizer(name: str, width: float | None, shipped: tuple[Path | None, dict
         flow = load_method(name, weights=None, width=width, pool=POOL)
         return Recognizer(TSN(len(card["classes"]), backbone="small"), flow, card), "untrained", net
     if own_method(d, card) == (name, width):
-        return Recognizer.from_dir(d), "shipped", None if width is None else "shipped"
+        return open_recognizer(d), "shipped", None if width is None else "shipped"
     own = card["flow"]
     flow = load_method(name, weights=None, width=width, pool=int(own.get("pool") or 1))
     card = {**card, "flow": {**own, "method": name, "weights": None, **({"width": width} if width else {})}}

@@ -42,7 +42,7 @@ def _pairs(specs: list[str], caches: list[str] | None, flag: str) -> list:
 
 def cmd_familiar(args) -> int:
     from miburi.gesture.train.familiar_fit import fit_familiarity
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
     if args.snippets < 1:
         raise MiburiError(f"--snippets must be >= 1, got {args.snippets}")
@@ -54,7 +54,7 @@ def cmd_familiar(args) -> int:
         torch.set_num_threads(args.threads)
     fit, cal = _pairs(args.fit, args.fit_cache, "fit"), _pairs(args.calibrate, args.calibrate_cache, "calibrate")
     cached = all(c is not None for _, c in fit + cal)
-    rec = Recognizer.from_dir(args.model, snippets=args.snippets, with_flow=not cached)
+    rec = open_recognizer(args.model, snippets=args.snippets, with_flow=not cached)
     rec.familiarity = None  # the one being replaced
     entry = fit_familiarity(args.model, rec, fit, cal, margin=args.margin, progress=not args.quiet)
     d = entry["distances"]

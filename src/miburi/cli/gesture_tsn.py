@@ -164,7 +164,7 @@ def _check_outputs(args) -> None:
 def cmd_eval(args) -> int:
     from miburi.gesture.data.spec import parse_gesture_spec
     from miburi.gesture.train.evaluate import evaluate, open_journal, save_confusion_png
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
     from miburi.utils.atomic import atomic_write_text
 
     if args.checkpoint is None:
@@ -174,7 +174,7 @@ def cmd_eval(args) -> int:
         if args.checkpoint is None:
             raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
     _check_outputs(args)  # before minutes of evaluation, not after them
-    rec = Recognizer.from_dir(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
+    rec = open_recognizer(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
                               precision=args.precision, with_flow=args.flow_cache is None)
     dataset = parse_gesture_spec(args.dataset).every(args.every).head(args.limit)
     journal = open_journal(args.json, rec, dataset, args.checkpoint, cache=args.flow_cache) if args.json else None

@@ -23,7 +23,7 @@ import torch.nn as nn
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path
 
-from .runtime import FlowOnly, inference_copy, relative_error
+from .inference import FlowOnly, inference_copy, relative_error
 
 OPSET = 18
 INPUTS, OUTPUT = ("img1", "img2"), "flow"

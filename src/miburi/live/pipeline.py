@@ -24,7 +24,8 @@ from miburi.gesture.data.video import resize_frame
 from .decisions import Decision, Spotter
 from .recognizer import WindowRecognizer, prepared
 from .ring import FlowRing
-from .sources import Frame, FrameStream
+from .session import Frame
+from .sources import FrameStream
 from .stats import Stats
 
 REF_WIDTH = 160  # motion energy is expressed as if the flow were this wide, in px/s

@@ -222,6 +222,6 @@ def load_recognizer(path: str | Path, **tsn_kw) -> SnippetRecognizer:
     path = check_model_dir(path)
     if (path / WINDOW_CARD).is_file():
         return _load_window(path)
-    from miburi.gesture.tsn.recognizer import Recognizer
+    from miburi.gesture.tsn.opening import open_recognizer
 
-    return SnippetRecognizer.from_tsn(Recognizer.from_dir(path, **tsn_kw))
+    return SnippetRecognizer.from_tsn(open_recognizer(path, **tsn_kw))

@@ -17,36 +17,15 @@ from __future__ import annotations
 import re
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator, Protocol
-
-import numpy as np
+from typing import Callable, Iterator
 
 from miburi.errors import MiburiError
 
 from .dropqueue import Closed, DropQueue
+from .session import Frame, Session, SourceUnavailable
 from .stats import Stats
-
-
-@dataclass(frozen=True)
-class Frame:
-    t: float  # seconds on the source's timeline (file pts, or capture time since the stream began)
-    index: int  # running number of delivered frames, across reopens
-    image: np.ndarray = field(repr=False)  # uint8 (H,W,3) RGB
-    wall: float = 0.0  # time.monotonic() when the frame was captured: what latency is measured from
-
-
-class Session(Protocol):
-    fps: float | None
-
-    def frames(self) -> Iterator[tuple[float | None, np.ndarray | None, float]]: ...
-
-    def close(self) -> None: ...
-
-
-class SourceUnavailable(MiburiError):
-    """A live device that cannot be opened right now (it may come back)."""
 
 
 @dataclass

@@ -15,7 +15,7 @@ import numpy as np
 
 from miburi.errors import MiburiError
 
-from .sources import SourceUnavailable
+from .session import SourceUnavailable
 
 
 def parse_camera(spec: str) -> int | str:

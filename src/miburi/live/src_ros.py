@@ -18,7 +18,7 @@ from miburi.errors import DataError
 from miburi.ros.image import decode_image
 from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
-from .sources import SourceUnavailable
+from .session import SourceUnavailable
 
 
 class RosImageSession:

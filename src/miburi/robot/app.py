@@ -136,7 +136,8 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     from miburi.live.sources import open_source
     from miburi.live.stats import Stats
     from miburi.robot.commands import load_commands
-    from miburi.robot.sinks import command_message, open_sink
+    from miburi.robot.messages import command_message
+    from miburi.robot.sinks import open_sink
 
     if args.threads:
         torch.set_num_threads(args.threads)

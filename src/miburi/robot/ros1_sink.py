@@ -19,7 +19,7 @@ from typing import Any, Callable
 from miburi.errors import MiburiError
 from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
-from .sinks import check_topic, encode
+from .messages import check_topic, encode
 
 
 def _stderr(msg: str) -> None:

@@ -10,7 +10,7 @@ from typing import Any
 
 from miburi.errors import MiburiError
 
-from .sinks import check_topic, encode
+from .messages import check_topic, encode
 
 
 class Ros2Sink:

@@ -7,36 +7,13 @@ so a robot integration can be developed against stdout or a file and deployed on
 
 from __future__ import annotations
 
-import json
 import sys
-import time
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 from miburi.errors import MiburiError
 
-
-class Sink(Protocol):
-    name: str
-
-    def send(self, message: dict[str, Any]) -> bool: ...
-
-    def close(self) -> None: ...
-
-
-def command_message(decision, command: dict[str, Any] | None, *, seq: int, source: str = "") -> dict[str, Any]:
-    """The JSON every sink carries. `t` and `window` are on the source's timeline (s);
-    `latency_ms` is wall time from the end of the gesture to sending; `stamp` is Unix time."""
-    return {
-        "seq": seq, "t": round(decision.t, 3), "stamp": round(time.time(), 3), "gesture": decision.gesture,
-        "command": command, "confidence": round(float(decision.confidence), 4),
-        "window": [round(decision.start, 3), round(decision.end, 3)],
-        "latency_ms": round(decision.latency * 1000.0, 1), "source": source,
-    }
-
-
-def encode(message: dict[str, Any]) -> str:
-    return json.dumps(message, separators=(",", ":"), sort_keys=False)
+from .messages import Sink, encode
 
 
 class StdoutSink:
@@ -134,9 +111,3 @@ def open_sink(spec: str, *, node: str = "miburi", latch: bool = False, queue_siz
 
         return Ros2Sink(spec[5:], node=node, latch=latch, queue_size=queue_size)
     raise MiburiError(f"sink {spec!r}: expected stdout, jsonl:FILE, bag:FILE, ros:/topic or ros2:/topic")
-
-
-def check_topic(topic: str, spec: str) -> str:
-    if not topic.startswith("/") or len(topic) < 2 or any(c.isspace() for c in topic):
-        raise MiburiError(f"sink {spec!r}: topic must look like /miburi/command")
-    return topic

@@ -7,7 +7,7 @@ A fusion folder holds its members, each a complete TSN folder::
     DIR/card.json        {"format": "miburi-fusion/1", "members": ["members/0", ...], "weights": [...]}
     DIR/members/0/ ...   a `miburi gesture train` folder, copied
 
-`Recognizer.from_dir` opens either kind, so eval, live spotting and `gesture familiar` take both.
+`opening.open_recognizer` opens either kind, so eval, live spotting and `gesture familiar` take both.
 """
 
 from __future__ import annotations

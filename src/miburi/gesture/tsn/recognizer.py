@@ -104,13 +104,8 @@ class Recognizer(ClipScorer):
 
     @classmethod
     def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "Recognizer":
-        """A TSN model folder, or a fusion of several (gesture.tsn.fusion: the same interface).
-        `with_flow=False`: for flow read from a cache (`predict_stacks`), e.g. a model trained on
-        exact flow, which no method computes from frames."""
-        from .fusion import FusedRecognizer, is_fusion
-
-        if is_fusion(path):
-            return FusedRecognizer.from_dir(path, with_flow=with_flow, **kw)
+        """One TSN model folder (`opening.open_recognizer` opens a fusion too). `with_flow=False`:
+        for flow read from a cache (`predict_stacks`)."""
         card = read_card(path)
         return cls(load_tsn(path, card), load_flow(path, card) if with_flow else None, card,
                    familiarity=Familiarity.load(path, card), **kw)
