@@ -18,15 +18,21 @@ from miburi.errors import MiburiError
 SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"
 
 
-def _spotting() -> list[str]:
-    """`miburi.robot.app.DEMO_SPOTTING` as `miburi run` flags."""
-    from miburi.robot.app import DEMO_SPOTTING
+def _flags(cfg) -> list[str]:
+    """The `miburi run` flags that give `cfg` (shown to the user, never parsed back)."""
+    import dataclasses
 
     out = []
-    for name, value in DEMO_SPOTTING.items():
-        flag = "--" + name.replace("_", "-")
-        out += [flag] if value is True else [flag, str(value)]
-    return out
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if f.name == "source" or value == f.default:
+            continue
+        flag = "--" + ("sink" if f.name == "sinks" else f.name.replace("_", "-"))
+        if value is True:
+            out.append(flag)
+        else:
+            out += [x for v in (value if isinstance(value, list) else [value]) for x in (flag, str(v))]
+    return ["--source", cfg.source, *out]
 
 
 def register(sub) -> None:
@@ -47,11 +53,10 @@ def register(sub) -> None:
 def cmd_demo(args) -> int:
     from miburi.assets import shipped_gesture_model
     from miburi.cli.flow import parse_size
-    from miburi.cli.main import build_parser
-    from miburi.cli.run import cmd_run
     from miburi.gesture.synth.sequence import parse_script, render_sequence
     from miburi.live.score import score
     from miburi.live.stats import Stats
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig, run_live
     from miburi.robot.dispatcher import Dispatcher
     from miburi.robot.sinks import DispatcherSink
 
@@ -78,12 +83,10 @@ def cmd_demo(args) -> int:
     timeline = render_sequence(script, scene, seed=args.seed, user=args.user, size=size)
     print(f"  {scene} ({timeline[-1].end:.1f} s of action) in {time.perf_counter() - t0:.1f} s", flush=True)
 
-    run_argv = ["run", "--source", str(scene), "--sink", f"jsonl:{out / 'commands.jsonl'}", *_spotting()]
-    run_argv += [] if args.fast else ["--realtime"]
-    run_argv += [] if args.no_save else ["--save", str(out / "annotated.mp4")]
-    run_argv += ["--model", args.model] if args.model else []
-    run_argv += ["--threads", str(args.threads)] if args.threads else []
-    run_args = build_parser().parse_args(run_argv)
+    cfg = LiveConfig(source=str(scene), sinks=[f"jsonl:{out / 'commands.jsonl'}"], realtime=not args.fast,
+                     save=None if args.no_save else str(out / "annotated.mp4"), model=args.model,
+                     threads=args.threads, **DEMO_SPOTTING)
+    run_argv = ["run", *_flags(cfg)]
     (out / "commands.jsonl").unlink(missing_ok=True)
 
     def say(sentence: str, message: dict) -> None:
@@ -93,9 +96,9 @@ def cmd_demo(args) -> int:
     stats = Stats(on_event=lambda m: print(f"miburi: {m}", file=sys.stderr, flush=True))
     print(f"streaming it through `miburi {' '.join(run_argv)}`{'' if args.fast else ' in real time'}:", flush=True)
     t1 = time.perf_counter()
-    status = cmd_run(run_args, extra_sinks=[robot], stats=stats)
+    status = run_live(cfg, extra_sinks=[robot], stats=stats)
     wall = time.perf_counter() - t1
-    outcomes, stray = score(timeline, robot.messages, lookback=run_args.window)
+    outcomes, stray = score(timeline, robot.messages, lookback=cfg.window)
     snap = stats.snapshot()
     streamed = stats.streaming()
     _report(outcomes, stray, robot.messages, snap, wall, streamed)

@@ -62,10 +62,10 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_run)
 
 
-def cmd_run(args, *, extra_sinks=(), stats=None) -> int:
+def cmd_run(args) -> int:
     """The flags, one to one, as a `miburi.robot.app.LiveConfig`; see `run_live`."""
     from miburi.robot.app import LiveConfig, run_live
 
     fields = {f.name for f in dataclasses.fields(LiveConfig)} - {"sinks"}
     cfg = LiveConfig(sinks=args.sink, **{name: getattr(args, name) for name in fields})
-    return run_live(cfg, extra_sinks=extra_sinks, stats=stats)
+    return run_live(cfg)
