@@ -78,11 +78,17 @@ def test_stale_command_is_dropped():
     assert [d.kind for d in ds] == ["command"]
 
 
-def test_twitch_is_too_short_and_stream_end_closes_a_gesture():
+def test_twitch_is_too_short_and_a_gesture_cut_by_the_stream_end_is_no_command():
     ds = run(Spotter(CLASSES), [(1, STILL, YES), (0.2, MOVE, YES), (1, STILL, YES)])
     assert [d.kind for d in ds] == ["short"]
-    ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES)])  # the clip ends mid-gesture
-    assert commands(ds) == [("no", 1.1, 3.0)]
+    for tail in (0.0, 0.3):  # the clip ends mid-gesture, or before `hold` s of stillness ended it
+        ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES), (tail, STILL, YES)])
+        assert [(d.kind, d.gesture) for d in ds] == [("cut", "no")] and commands(ds) == []
+        assert round(ds[0].start * 20) / 20 == 1.1 and "ended before the gesture" in ds[0].reason
+    ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES), (0.5, STILL, YES)])  # seen to end: commanded
+    assert commands(ds) == [("no", 1.1, 3.05)]
+    ds = run(Spotter(CLASSES, DecisionConfig(gate=False)), [(1, STILL, YES), (2, MOVE, YES)])  # classifier segments
+    assert [d.kind for d in ds] == ["cut"]
 
 
 def test_energy_spikes_are_smoothed_out():

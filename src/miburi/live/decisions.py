@@ -10,6 +10,9 @@ A continuous classifier answers every 0.25 s, but a robot must act once per gest
    of the last commanded one is suppressed (one gesture split by a pause is one command), and
    one that would reach the robot later than `max_latency` s after the person stopped is
    dropped: a late "yes" is worse than none.
+4. a gesture still going when the source ends (or the run is stopped) is `cut`, never commanded:
+   live, a command waits for the person to stop; a recording that ends mid-motion (a sign cut
+   off, a clip trimmed at the last frame) has not shown that the gesture ended.
 With `gate=False` segments come from the classifier alone: a segment opens when a class other
 than `none` passes the threshold and closes when no class is held any more.
 """
@@ -24,7 +27,7 @@ import numpy as np
 
 from .gate import GateConfig, MotionGate
 
-KINDS = ("command", "rejected", "cooldown", "stale", "short")
+KINDS = ("command", "rejected", "cooldown", "stale", "short", "cut")
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,7 @@ class Spotter:
         self._last_wall = 0.0
         self.last_command_end: float | None = None
         self.last_command: str | None = None
+        self._cut = False  # the segment being decided was cut off by the end of the stream
 
     # -- motion ----------------------------------------------------------------------------
     def motion(self, t: float, wall: float, energy: float) -> None:
@@ -144,12 +148,16 @@ class Spotter:
             self.segment = _Segment(start=t)
 
     def finish(self, t: float, wall: float, probs: np.ndarray | None, now: float) -> list[Decision]:
-        """End of stream: a gesture still open is decided as if it ended with its last motion."""
+        """End of stream: a gesture still open ends with its last motion and is decided `cut`
+        (what it looked like is reported; nothing is commanded)."""
         if self.segment is not None and self._closed is None:
             event = self.gate.force_close(t, wall) if self.cfg.gate else None
             end, end_wall = (event.end, event.end_wall) if event else (t, wall)
-            self._closed, self.segment = (self.segment, end, end_wall), None
-        return self.step(t, probs, now)
+            self._closed, self.segment, self._cut = (self.segment, end, end_wall), None, True
+        try:
+            return self.step(t, probs, now)
+        finally:
+            self._cut = False
 
     def _vote(self, seg: _Segment, p: np.ndarray) -> str | None:
         """Update the segment's held class; returns a newly held class when it replaces another
@@ -192,6 +200,8 @@ class Spotter:
         conf = seg.support[best] / seg.hits[best]
         if best == cfg.none_class:
             return out("rejected", best, conf, "not a gesture")
+        if self._cut:
+            return out("cut", best, conf, "the source ended before the gesture did")
         # without a gate the cooldown guards against the same gesture firing again while it is
         # still in the trailing window; a different gesture may follow at once
         same = cfg.gate or best == self.last_command
