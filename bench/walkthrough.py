@@ -15,6 +15,7 @@ README's section between the walkthrough markers is rewritten from that record.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -76,86 +77,117 @@ def video_to_bag(video: Path, bag: Path, fps: float) -> int:
     return n
 
 
-def run_all(threads: int) -> dict:
-    from miburi.gesture.synth.sequence import parse_script, render_sequence
+class Stages:
+    """Each step's record kept in runs/walkthrough/steps.json as it finishes: a rerun with
+    --resume skips the steps done (their outputs are on disk) and keeps their times."""
+
+    def __init__(self, w: Path, resume: bool) -> None:
+        self.path = w / "steps.json"
+        self.done = json.loads(self.path.read_text()) if resume and self.path.is_file() else {}
+        self.steps: list[dict] = []
+
+    def __call__(self, name: str, fn) -> dict:
+        if name not in self.done:
+            rec = {"step": name, **fn()}
+            rec["seconds"] = round(rec["seconds"], 1)
+            self.done[name] = rec
+            self.path.write_text(json.dumps(self.done, indent=1) + "\n")
+            print(f"  -> {name}: {rec['seconds']:.1f} s", flush=True)
+        self.steps.append({k: v for k, v in self.done[name].items() if not k.startswith("_")})
+        return self.done[name]
+
+
+def run_all(threads: int, *, resume: bool = False) -> dict:
+    from miburi.gesture.layout import scan_videos
+    from miburi.gesture.synth.sequence import Scripted, parse_script, render_sequence
     from miburi.live.score import score
 
     w = ROOT / W
-    shutil.rmtree(w, ignore_errors=True)
-    w.mkdir(parents=True)
+    if not resume:
+        shutil.rmtree(w, ignore_errors=True)
+    w.mkdir(parents=True, exist_ok=True)
     if threads:  # every step's torch, OpenCV and OpenMP read it
         ENV["OMP_NUM_THREADS"] = str(threads)
-    steps: list[dict] = []
+    stage = Stages(w, resume)
 
-    def step(name: str, shown: str, seconds: float, **extra) -> None:
-        steps.append({"step": name, "command": shown, "seconds": round(seconds, 1), **extra})
-        print(f"  -> {name}: {seconds:.1f} s", flush=True)
+    def standin() -> dict:
+        """The stand-in for a team's recordings: takes of people 1-4, a robot's bag of person 5."""
+        gestures = ",".join(g for g in NAMES if g != "none")
+        secs = sh(["data", "gestures", "--out", f"{W}/standin", "--gestures", gestures, "--users", str(USERS),
+                   "--reps", str(REPS), "--negatives", str(NEGATIVES), "--size", "320x240", "--seed", str(SEED),
+                   "--workers", "1", "--quiet"])
+        t0 = time.perf_counter()
+        timeline = render_sequence(parse_script(SCRIPT), w / "scene_u05.mp4", seed=SEED, user=HELD_OUT,
+                                   size=(320, 240))
+        frames = video_to_bag(w / "scene_u05.mp4", w / "robot_u05.bag", fps=30.0)
+        return {"seconds": secs + time.perf_counter() - t0, "_timeline": [vars(a) for a in timeline],
+                "note": f"{USERS * REPS * 3 + NEGATIVES} takes of people 1-{USERS}; person {HELD_OUT}'s "
+                        f"{len(timeline)} actions as a {frames}-image ROS 1 bag"}
 
-    # the stand-in for a team's recordings: takes of people 1-4, a robot's bag of person 5
-    gestures = ",".join(g for g in NAMES if g != "none")
-    s = sh(["data", "gestures", "--out", f"{W}/standin", "--gestures", gestures, "--users", str(USERS), "--reps",
-            str(REPS), "--negatives", str(NEGATIVES), "--size", "320x240", "--seed", str(SEED), "--workers", "1",
-            "--quiet"])
-    t0 = time.perf_counter()
-    timeline = render_sequence(parse_script(SCRIPT), w / "scene_u05.mp4", seed=SEED, user=HELD_OUT, size=(320, 240))
-    frames = video_to_bag(w / "scene_u05.mp4", w / "robot_u05.bag", fps=30.0)
-    steps.append({"step": "stand-in", "seconds": round(s + time.perf_counter() - t0, 1),
-                  "note": f"{USERS * REPS * 3 + NEGATIVES} takes of people 1-{USERS}; person {HELD_OUT}'s "
-                          f"{len(timeline)} actions as a {frames}-image ROS 1 bag"})
+    timeline = [Scripted(**a) for a in stage("stand-in", standin)["_timeline"]]
 
-    # 1. record: each take from a video file, person 5's from the robot's bag
-    from miburi.gesture.layout import scan_videos
+    def record_files() -> dict:
+        takes = scan_videos(w / "standin")
+        t0 = time.perf_counter()
+        for clip, path in takes:
+            sh(["record", "--source", str(path.relative_to(ROOT)), "--gesture", NAMES[clip.gesture], "--user",
+                str(clip.user), "--out", f"{W}/ours"], quiet=True)
+        return {"command": f"miburi record --source take.mp4 --gesture come-here --user 1 --out {W}/ours",
+                "seconds": time.perf_counter() - t0, "takes": len(takes)}
 
-    takes = scan_videos(w / "standin")
-    t0 = time.perf_counter()
-    for clip, path in takes:
-        sh(["record", "--source", str(path.relative_to(ROOT)), "--gesture", NAMES[clip.gesture], "--user",
-            str(clip.user), "--out", f"{W}/ours"], quiet=True)
-    step("record (video files)", f"miburi record --source take.mp4 --gesture come-here --user 1 --out {W}/ours",
-         time.perf_counter() - t0, takes=len(takes))
-    t0 = time.perf_counter()
-    for a in timeline:
-        start, end = max(0.0, a.start - 0.5), a.end + 0.5
-        sh(["record", "--source", f"bag:{W}/robot_u05.bag", "--start", f"{start:.2f}", "--end", f"{end:.2f}",
-            "--gesture", NAMES[a.gesture], "--user", str(HELD_OUT), "--out", f"{W}/ours"], quiet=True)
-    step("record (bag cuts)", f"miburi record --source bag:{W}/robot_u05.bag --start 4.1 --end 8.3 --gesture "
-         f"go-left --user {HELD_OUT} --out {W}/ours", time.perf_counter() - t0, takes=len(timeline))
+    def record_bag() -> dict:
+        t0 = time.perf_counter()
+        for a in timeline:
+            start, end = max(0.0, a.start - 0.5), a.end + 0.5
+            sh(["record", "--source", f"bag:{W}/robot_u05.bag", "--start", f"{start:.2f}", "--end", f"{end:.2f}",
+                "--gesture", NAMES[a.gesture], "--user", str(HELD_OUT), "--out", f"{W}/ours"], quiet=True)
+        return {"command": f"miburi record --source bag:{W}/robot_u05.bag --start 4.1 --end 8.3 --gesture go-left "
+                           f"--user {HELD_OUT} --out {W}/ours", "seconds": time.perf_counter() - t0,
+                "takes": len(timeline)}
 
-    # 2. flow, 3. train (from the shipped model's backbone, and from scratch to compare), 4. evaluate
+    stage("record (video files)", record_files)
+    stage("record (bag cuts)", record_bag)
     extract = ["gesture", "extract-flow", "--dataset", f"miburi:{W}/ours:all", "--flow", "dis-medium", "--size",
                "320x240", "--pool", "2", "--format", "npy", "--out", f"{W}/flow", "--quiet"]
-    step("flow", "miburi " + shlex.join(extract), sh(extract))
+    stage("flow", lambda: {"command": "miburi " + shlex.join(extract), "seconds": sh(extract)})
+
     recipe = ["--segments", "7", "--length", "10", "--dropout", "0.2", "--optimizer", "adam", "--epochs", "40"]
     results = {}
     for name, init in (("model", ["--init", "models/gesture/members/0"]), ("scratch", [])):
         train = ["gesture", "train", "--dataset", f"miburi:{W}/ours:train@users={HELD_OUT}", "--flow",
                  f"cache:{W}/flow", *init, *recipe, "--out", f"{W}/{name}", "--quiet"]
-        secs = sh(train)
         report = w / f"eval_{name}.json"
         evaluate = ["gesture", "eval", "--dataset", f"miburi:{W}/ours:test@users={HELD_OUT}", "--checkpoint",
                     f"{W}/{name}", "--flow-cache", f"{W}/flow", "--json", str(report.relative_to(ROOT)), "--quiet"]
-        esecs = sh(evaluate)
-        res = json.loads(report.read_text())
-        results[name] = {"accuracy": res["accuracy"], "videos": res["videos"], "per_class": res["per_class"]}
+
+        def scored(evaluate=evaluate, report=report) -> dict:
+            secs = sh(evaluate)
+            res = json.loads(report.read_text())
+            return {"command": "miburi " + shlex.join(evaluate), "seconds": secs, "accuracy": res["accuracy"],
+                    "videos": res["videos"], "per_class": res["per_class"]}
+
         label = "train (from the shipped model)" if init else "train (from scratch, to compare)"
-        step(label, "miburi " + shlex.join(train), secs)
-        step(f"evaluate ({name})", "miburi " + shlex.join(evaluate), esecs, **results[name])
+        stage(label, lambda train=train: {"command": "miburi " + shlex.join(train), "seconds": sh(train)})
+        results[name] = {k: v for k, v in stage(f"evaluate ({name})", scored).items()
+                         if k in ("accuracy", "videos", "per_class")}
 
-    # 5. run on the robot's bag with the team's command map
-    (w / "ours.yaml").write_text(COMMANDS)
-    run = ["run", "--source", f"bag:{W}/robot_u05.bag", "--model", f"{W}/model", "--commands", f"{W}/ours.yaml",
-           "--sink", f"jsonl:{W}/commands.jsonl"]
-    secs = sh(run)
-    sent = [json.loads(x) for x in (w / "commands.jsonl").read_text().splitlines() if x.strip()]
-    for a in timeline:
-        a.gesture = NAMES[a.gesture]
-    outcomes, stray = score(timeline, sent, lookback=4.0)  # `miburi run`'s default window
-    mapped = [o for o in outcomes if o.expected != "none"]
-    step("run", "miburi " + shlex.join(run), secs, commanded=sum(o.ok for o in mapped), gestures=len(mapped),
-         stray=len(stray), idle_commanded=sum(not o.ok for o in outcomes if o.expected == "none"))
+    def run() -> dict:
+        (w / "ours.yaml").write_text(COMMANDS)
+        argv = ["run", "--source", f"bag:{W}/robot_u05.bag", "--model", f"{W}/model", "--commands",
+                f"{W}/ours.yaml", "--sink", f"jsonl:{W}/commands.jsonl"]
+        (w / "commands.jsonl").unlink(missing_ok=True)
+        secs = sh(argv)
+        sent = [json.loads(x) for x in (w / "commands.jsonl").read_text().splitlines() if x.strip()]
+        ours = [dataclasses.replace(a, gesture=NAMES[a.gesture]) for a in timeline]
+        outcomes, stray = score(ours, sent, lookback=4.0)  # `miburi run`'s default window
+        mapped = [o for o in outcomes if o.expected != "none"]
+        return {"command": "miburi " + shlex.join(argv), "seconds": secs, "commanded": sum(o.ok for o in mapped),
+                "gestures": len(mapped), "stray": len(stray),
+                "idle_commanded": sum(not o.ok for o in outcomes if o.expected == "none")}
 
+    stage("run", run)
     return {"date": dt.date.today().isoformat(), "machine": machine(threads), "seed": SEED, "names": NAMES,
-            "script": SCRIPT, "steps": steps, "results": results}
+            "script": SCRIPT, "steps": stage.steps, "results": results}
 
 
 def machine(threads: int) -> str:
@@ -170,8 +202,8 @@ def machine(threads: int) -> str:
 def render(rec: dict) -> str:
     rows = [f"| {s['step']} | {s['seconds']:.0f} s | {_what(s)} |" for s in rec["steps"]]
     return "\n".join([BEGIN, "",
-                      f"Run by `python bench/walkthrough.py` on {rec['date']} ({rec['machine']}); "
-                      "record: docs/records/walkthrough.json.", "",
+                      f"Run by `python bench/walkthrough.py` on {rec['date']} ({rec['machine']}"
+                      + (f"; {rec['note']}" if rec.get("note") else "") + "); record: docs/records/walkthrough.json.", "",
                       "| step | wall time | result |", "|---|---|---|", *rows, "", END])
 
 
@@ -198,12 +230,15 @@ def write_readme(rec: dict) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=0, help="torch threads of every step (default: all cores)")
+    p.add_argument("--note", default="", help="what else the machine ran meanwhile (goes beside the timings)")
+    p.add_argument("--resume", action="store_true", help="keep the steps a killed run finished (runs/walkthrough/steps.json)")
     p.add_argument("--report-only", action="store_true", help="only rewrite the README section from the record")
     a = p.parse_args(argv)
     if a.report_only:
         rec = json.loads(RECORD.read_text())
     else:
-        rec = run_all(a.threads)
+        rec = run_all(a.threads, resume=a.resume)
+        rec["note"] = a.note
         RECORD.parent.mkdir(parents=True, exist_ok=True)
         RECORD.write_text(json.dumps(rec, indent=1) + "\n")
     write_readme(rec)
