@@ -155,3 +155,13 @@ def test_record_cuts_a_clip_out_of_a_bag(tmp_path, capsys):
     assert main(["record", "--source", f"bag:{bag}", "--start", "9", "--gesture", "swipe-right", "--user", "1",
                  "--out", str(root)]) == 2
     assert "0 image(s) of /camera/image_raw in [9.0, end] s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+def test_a_truncated_ros2_bag_is_a_clear_error(model, tmp_path, capsys, storage):
+    bag = write_bag(tmp_path / "r2", render(RIGHT)[:6], ros=2, compressed=True, storage=storage)
+    data = next(f for f in bag.iterdir() if f.name != "metadata.yaml")
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    assert main(["run", "--source", f"bag:{bag}", "--model", str(model)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"miburi: error: {bag}: not a readable ROS bag (") and "\n" not in err
