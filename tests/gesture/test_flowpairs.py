@@ -20,10 +20,12 @@ def generated(tmp_path_factory):
 
 
 def test_frame_pairs_carry_the_exact_flow_and_the_person(generated):
+    from miburi.cli.flow import with_gesture_data
     from miburi.flow.data import parse_dataset_spec
     from miburi.gesture.data.flowpairs import GesturePairs
     from miburi.gesture.synth.gt import load_flow, load_person_mask
 
+    with_gesture_data()  # the CLI registers the kind: the flow layer never imports the gesture one
     ds = parse_dataset_spec(f"gestures:{generated}:all")
     assert isinstance(ds, GesturePairs) and len(ds) == len(ds.names) > 0
     every = GesturePairs(generated, "all", stride=1)

@@ -106,7 +106,10 @@ def cmd_infer(args) -> int:
 
 def with_gesture_data() -> None:
     """Let flow specs name a generated gesture set (`gestures:ROOT`): the CLI sits above both layers."""
-    import miburi.gesture.data.flowpairs  # noqa: F401 - registers the kind
+    from miburi.flow.data.spec import register_kind
+    from miburi.gesture.data.flowpairs import KIND
+
+    register_kind(KIND)
 
 
 def cmd_eval(args) -> int:

@@ -21,9 +21,9 @@ from torch.utils.data import Dataset
 
 from miburi.errors import DataError, MiburiError
 from miburi.flow.data.base import to_chw
-from miburi.flow.data.spec import register_kind
 from miburi.gesture.layout import parse_clip_id
 from miburi.gesture.synth.gt import GroundTruth, gt_path, resize_flow
+from miburi.utils.spec import Kind
 
 from .miburi import SPLITS, load_miburi
 from .video import read_video
@@ -104,5 +104,6 @@ class GesturePairs(Dataset):
         return out
 
 
-register_kind("gestures", GesturePairs, "split", SPLITS, "test",
-              help="gestures:ROOT[:train|test|all] (a generated gesture set's frame pairs)")
+# `gestures:ROOT[:split]` in flow specs; registered by the CLI (`miburi.cli.flow.with_gesture_data`)
+KIND = Kind("gestures", lambda root, split: GesturePairs(root, split=split), SPLITS, "test",
+            help="gestures:ROOT[:train|test|all] (a generated gesture set's frame pairs)")

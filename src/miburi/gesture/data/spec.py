@@ -8,9 +8,8 @@ evaluate on, the same way `miburi flow` names flow data sets.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from miburi.errors import MiburiError
+from miburi.utils.spec import Grammar, Kind
 
 from .base import GestureDataset, VideoItem
 from .folder import load_folder
@@ -21,36 +20,15 @@ from .miburi import is_split as is_miburi_split
 from .miburi import load_miburi
 from .ucf import load_ucf
 
-SPEC_HELP = ("miburi:ROOT[:train|test|all|train@users=U,..|test@users=U,..], isogd:ROOT:train|valid|test, "
-             "ucf:ROOT:train|test|LISTFILE, folder:ROOT; join several with '+'")
-# kind -> (loader, allowed options (None = any text), default option (None = required, "" = takes none))
-KINDS = {
-    "miburi": (load_miburi, MIBURI_SPLITS, "all"),
-    "isogd": (load_isogd, ISOGD_SPLITS, None),
-    "ucf": (load_ucf, None, None),
-    "folder": (load_folder, (), ""),
-}
-
-
-def _parse_term(term: str) -> GestureDataset:
-    kind, sep, rest = term.partition(":")
-    if kind not in KINDS or not sep or not rest:
-        raise MiburiError(f"gesture data spec {term!r}: expected KIND:ROOT[:OPTION] ({SPEC_HELP})")
-    loader, options, default = KINDS[kind]
-    head, colon, tail = rest.rpartition(":")
-    if default == "":
-        return loader(rest)
-    if colon and head and (options is None or tail in options or (kind == "miburi" and is_miburi_split(tail))):
-        root, option = head, tail
-    elif colon and head and Path(head).is_dir():
-        raise MiburiError(f"gesture data spec {term!r}: unknown {kind} option {tail!r} "
-                          f"(expected {' or '.join(options)})")
-    elif default is None:
-        example = "train" if options is None else options[0]
-        raise MiburiError(f"gesture data spec {term!r}: {kind} needs an option (e.g. {kind}:{rest}:{example})")
-    else:
-        root, option = rest, default
-    return loader(root, option)
+GRAMMAR = Grammar("gesture data spec", [
+    Kind("miburi", load_miburi, MIBURI_SPLITS, "all", accepts=is_miburi_split,
+         help="miburi:ROOT[:train|test|all|train@users=U,..|test@users=U,..]"),
+    Kind("isogd", load_isogd, ISOGD_SPLITS, None, help="isogd:ROOT:train|valid|test"),
+    Kind("ucf", load_ucf, None, None, help="ucf:ROOT:train|test|LISTFILE"),
+    Kind("folder", load_folder, help="folder:ROOT"),
+], join=lambda datasets: concat(datasets))
+SPEC_HELP = GRAMMAR.help()
+KINDS = GRAMMAR.kinds
 
 
 def concat(datasets: list[GestureDataset]) -> GestureDataset:
@@ -74,8 +52,4 @@ def concat(datasets: list[GestureDataset]) -> GestureDataset:
 
 
 def parse_gesture_spec(spec: str) -> GestureDataset:
-    terms = [t.strip() for t in str(spec).split("+")]
-    if not all(terms):
-        raise MiburiError(f"gesture data spec {spec!r}: empty term ({SPEC_HELP})")
-    datasets = [_parse_term(t) for t in terms]
-    return datasets[0] if len(datasets) == 1 else concat(datasets)
+    return GRAMMAR.parse(spec)
