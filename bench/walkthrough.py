@@ -101,6 +101,7 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
     from miburi.gesture.layout import scan_videos
     from miburi.gesture.synth.sequence import Scripted, parse_script, render_sequence
     from miburi.live.score import score
+    from miburi.robot.app import DEMO_SPOTTING
 
     w = ROOT / W
     if not resume:
@@ -171,21 +172,27 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
         results[name] = {k: v for k, v in stage(f"evaluate ({name})", scored).items()
                          if k in ("accuracy", "videos", "per_class")}
 
-    def run() -> dict:
+    def run(flags: list[str], lookback: float, tag: str) -> dict:
         (w / "ours.yaml").write_text(COMMANDS)
+        log = f"{W}/commands{tag}.jsonl"
         argv = ["run", "--source", f"bag:{W}/robot_u05.bag", "--model", f"{W}/model", "--commands",
-                f"{W}/ours.yaml", "--sink", f"jsonl:{W}/commands.jsonl"]
-        (w / "commands.jsonl").unlink(missing_ok=True)
+                f"{W}/ours.yaml", *flags, "--sink", f"jsonl:{log}"]
+        (ROOT / log).unlink(missing_ok=True)
         secs = sh(argv)
-        sent = [json.loads(x) for x in (w / "commands.jsonl").read_text().splitlines() if x.strip()]
+        sent = [json.loads(x) for x in (ROOT / log).read_text().splitlines() if x.strip()]
         ours = [dataclasses.replace(a, gesture=NAMES[a.gesture]) for a in timeline]
-        outcomes, stray = score(ours, sent, lookback=4.0)  # `miburi run`'s default window
+        outcomes, stray = score(ours, sent, lookback=lookback)
         mapped = [o for o in outcomes if o.expected != "none"]
-        return {"command": "miburi " + shlex.join(argv), "seconds": secs, "commanded": sum(o.ok for o in mapped),
-                "gestures": len(mapped), "stray": len(stray),
-                "idle_commanded": sum(not o.ok for o in outcomes if o.expected == "none")}
+        return {"command": "miburi " + shlex.join(argv), "seconds": secs,
+                "commanded": sum(o.correct for o in mapped), "gestures": len(mapped), "stray": len(stray),
+                "idle_commanded": sum(not o.correct for o in outcomes if o.expected == "none")}
 
-    stage("run", run)
+    # the defaults (motion gate: a command's window brackets the motion it saw), then the
+    # classifier spotting `miburi demo` uses on generated scenes (windows end at the decision)
+    stage("run", lambda: run([], 0.0, ""))
+    demo = [x for k, v in DEMO_SPOTTING.items() for x in (["--" + k.replace("_", "-")] if v is True
+                                                          else ["--" + k.replace("_", "-"), str(v)])]
+    stage("run (demo spotting)", lambda: run(demo, float(DEMO_SPOTTING["window"]), "_demo"))
     return {"date": dt.date.today().isoformat(), "machine": machine(threads), "seed": SEED, "names": NAMES,
             "script": SCRIPT, "steps": stage.steps, "results": results}
 
@@ -204,7 +211,24 @@ def render(rec: dict) -> str:
     return "\n".join([BEGIN, "",
                       f"Run by `python bench/walkthrough.py` on {rec['date']} ({rec['machine']}"
                       + (f"; {rec['note']}" if rec.get("note") else "") + "); record: docs/records/walkthrough.json.", "",
-                      "| step | wall time | result |", "|---|---|---|", *rows, "", END])
+                      "| step | wall time | result |", "|---|---|---|", *rows, "", *_findings(rec), END])
+
+
+def _findings(rec: dict) -> list[str]:
+    """What the table says, in words, from the record (the figures are never typed in)."""
+    by = {s["step"]: s for s in rec["steps"]}
+    need = ("evaluate (model)", "evaluate (scratch)", "run", "run (demo spotting)")
+    if not all(k in by for k in need):
+        return []
+    m, sc, run, demo = (by[k] for k in need)
+    return [f"Starting from the shipped model's backbone (`--init`) is what makes {m['videos']} held-out takes "
+            f"{100 * m['accuracy']:.0f} % right instead of {100 * sc['accuracy']:.0f} % from scratch: "
+            f"{by['record (video files)']['takes']} takes are too few to learn motion features. `miburi run`'s "
+            f"motion gate, made for a robot's camera, sees the stand-in's actions (about a second apart) as "
+            f"longer motions and commands {run['commanded']} of {run['gestures']}; the classifier spotting "
+            "`miburi demo` uses on generated scenes (`--no-gate --window 3 --snippets 10`) commands "
+            f"{demo['commanded']} of {demo['gestures']} ({demo['stray']} stray, {demo['idle_commanded']} of the "
+            "idle actions commanded).", ""]
 
 
 def _what(s: dict) -> str:
