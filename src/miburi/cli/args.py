@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Callable
 
+from miburi.errors import MiburiError
+from miburi.utils.sizes import parse_size
+
 
 def number_in(lo: float | None = None, hi: float | None = None, *, integer: bool = False, strict_lo: bool = False) -> Callable[[str], float]:
     """An argparse type: a number within [lo, hi] (or (lo, hi] with strict_lo)."""
@@ -34,23 +37,14 @@ def int_at_least(lo: int) -> Callable[[str], int]:
     return number_in(lo, integer=True)
 
 
-MAX_PIXELS = 4096 * 4096  # a frame beyond this cannot be a camera's, and its buffers would not fit memory
-
-
 def size_wh(*, min_side: int = 32, even: bool = False) -> Callable[[str], tuple[int, int]]:
-    """An argparse type for 'WxH' -> (W, H), refused before anything is allocated when too large."""
+    """An argparse type for 'WxH' -> (W, H): `miburi.utils.sizes.parse_size`, the one size parser."""
 
     def parse(text: str) -> tuple[int, int]:
         try:
-            w, h = (int(v) for v in text.lower().split("x"))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected WxH such as 640x480, got {text!r}") from None
-        if w < min_side or h < min_side or (even and (w % 2 or h % 2)):
-            need = f"{'even sizes of ' if even else ''}at least {min_side}x{min_side}"
-            raise argparse.ArgumentTypeError(f"need {need}, got {text}")
-        if w * h > MAX_PIXELS:
-            raise argparse.ArgumentTypeError(f"{text} is {w * h / 1e6:.0f} megapixels; at most 4096x4096 (16.8 MP)")
-        return w, h
+            return parse_size(text, min_side=min_side, even=even)
+        except MiburiError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
 
     return parse
 

@@ -2,26 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
+from miburi.cli.args import devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
-
-
-def _devices(text: str):
-    return text if text == "auto" else _positive_int(text)
-
 
 # (flag, TrainConfig field, argparse kwargs); defaults are TrainConfig's, so a flag left out on
 # --resume means "as the checkpoint had it"
@@ -32,9 +17,9 @@ _TRAIN_FLAGS = [
                                                           "gestures:); their card sets --model and --width")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),
-    ("--val-limit", "val_limit", dict(type=_positive_int, help="validate on the first N pairs only")),
-    ("--steps", "steps", dict(type=_positive_int, help="optimizer steps (default: the schedule's; scaled: 2000)")),
-    ("--batch", "batch", dict(type=_positive_int, help="pairs per step (default 8)")),
+    ("--val-limit", "val_limit", dict(type=positive_int, help="validate on the first N pairs only")),
+    ("--steps", "steps", dict(type=positive_int, help="optimizer steps (default: the schedule's; scaled: 2000)")),
+    ("--batch", "batch", dict(type=positive_int, help="pairs per step (default 8)")),
     ("--crop", "crop", dict(help="training crop HxW (default 320x448)")),
     ("--lr", "lr", dict(type=positive_float, help="initial learning rate (default 1e-4)")),
     ("--weight-decay", "weight_decay", dict(type=float, help="L2 on conv weights (default 4e-4, as FlowNet)")),
@@ -43,12 +28,12 @@ _TRAIN_FLAGS = [
     ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),
     ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
                                       help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),
-    ("--devices", "devices", dict(type=_devices, help="devices (default 1)")),
+    ("--devices", "devices", dict(type=devices, help="devices (default 1)")),
     ("--workers", "workers", dict(type=int, help="loader processes (default 0 on <= 2 cores)")),
     ("--seed", "seed", dict(type=int, help="seed of weights, data order and augmentation (default 0)")),
-    ("--val-every", "val_every", dict(type=_positive_int, help="validate every N steps (default 1000)")),
-    ("--log-every", "log_every", dict(type=_positive_int, help="log.jsonl line every N steps (default 50)")),
-    ("--ckpt-every", "ckpt_every", dict(type=_positive_int, help="checkpoint every N steps (default 200)")),
+    ("--val-every", "val_every", dict(type=positive_int, help="validate every N steps (default 1000)")),
+    ("--log-every", "log_every", dict(type=positive_int, help="log.jsonl line every N steps (default 50)")),
+    ("--ckpt-every", "ckpt_every", dict(type=positive_int, help="checkpoint every N steps (default 200)")),
 ]
 
 
@@ -59,9 +44,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="run folder: last.ckpt, log.jsonl, model.safetensors + .json")
     p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
                    help="continue OUT/last.ckpt (or CKPT) with the same data order")
-    p.add_argument("--stop-at", type=_positive_int, metavar="STEP",
+    p.add_argument("--stop-at", type=positive_int, metavar="STEP",
                    help="pause after STEP (checkpointed, weights exported); --resume continues the same schedule")
-    p.add_argument("--threads", type=_positive_int, help="torch CPU threads (default: all cores; 1 is steadier on a shared machine)")
+    p.add_argument("--threads", type=positive_int, help="torch CPU threads (default: all cores; 1 is steadier on a shared machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
@@ -69,7 +54,7 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--out", required=True, help="F.safetensors (the card goes to F.json)")
     p.add_argument("--val", help="recompute the card's EPE on this data set")
-    p.add_argument("--val-limit", type=_positive_int)
+    p.add_argument("--val-limit", type=positive_int)
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("report", help="Table III: EPE per data set, params and runtime of several methods")
@@ -78,11 +63,11 @@ def register(sub) -> None:
     p.add_argument("--dataset", action="append", required=True,
                    help="data set spec, repeatable; LABEL=SPEC names the column")
     p.add_argument("--out", required=True, help="output prefix: writes PREFIX.md and PREFIX.csv")
-    p.add_argument("--limit", type=_positive_int, help="evaluate only the first N pairs of each set")
+    p.add_argument("--limit", type=positive_int, help="evaluate only the first N pairs of each set")
     p.add_argument("--runtime-size", default="512x384", help="WxH of the runtime measurement (default 512x384)")
-    p.add_argument("--repeats", type=_positive_int, default=10, help="timed forwards (median reported)")
+    p.add_argument("--repeats", type=positive_int, default=10, help="timed forwards (median reported)")
     p.add_argument("--warmup", type=int, default=2, help="untimed forwards first")
-    p.add_argument("--threads", type=_positive_int, help="torch CPU threads for evaluation and timing (default: all cores)")
+    p.add_argument("--threads", type=positive_int, help="torch CPU threads for evaluation and timing (default: all cores)")
     p.set_defaults(func=cmd_report)
 
 

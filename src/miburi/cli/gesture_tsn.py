@@ -2,28 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
+from miburi.cli.args import devices, positive_int
 from miburi.cli.flow import parse_size, positive_float
 from miburi.cli.gesture import SPEC_HELP
 from miburi.errors import MiburiError
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
-
-
-def _devices(text: str):
-    return text if text == "auto" else _positive_int(text)
-
 
 # (flag, config field, argparse kwargs); a flag left out on --resume means "as the checkpoint had it"
 _TRAIN_FLAGS = [
@@ -34,13 +19,13 @@ _TRAIN_FLAGS = [
     ("--flow-weights", "flow_weights", dict(metavar="F", help="flow network weights (safetensors + card)")),
     ("--flow-size", "flow_size", dict(metavar="WxH", help="frame size for on-the-fly flow "
                                                           "(default 340x256 for bninception, 170x128 for small)")),
-    ("--flow-pool", "flow_pool", dict(type=_positive_int, metavar="N", help="average-pool on-the-fly flow by N "
+    ("--flow-pool", "flow_pool", dict(type=positive_int, metavar="N", help="average-pool on-the-fly flow by N "
                                                                              "(a cache records its own; default 1)")),
     ("--backbone", "backbone", dict(choices=["bninception", "small"], help="TSN backbone (default small)")),
-    ("--segments", "segments", dict(type=_positive_int, help="K segments per video in training (default 3)")),
-    ("--length", "length", dict(type=_positive_int, help="flow fields per snippet (default 5, TSN's): longer "
+    ("--segments", "segments", dict(type=positive_int, help="K segments per video in training (default 3)")),
+    ("--length", "length", dict(type=positive_int, help="flow fields per snippet (default 5, TSN's): longer "
                                                           "snippets see more of a gesture per score")),
-    ("--input-size", "input_size", dict(type=_positive_int, help="crop side (default 224 bninception, 112 small)")),
+    ("--input-size", "input_size", dict(type=positive_int, help="crop side (default 224 bninception, 112 small)")),
     ("--end-to-end", "end_to_end", dict(action="store_const", const=True,
                                         help="train the flow network with TSN (gradients flow into it)")),
     ("--consensus", "consensus", dict(choices=["avg", "order"],
@@ -50,9 +35,9 @@ _TRAIN_FLAGS = [
                                             help="share of gesture samples cut to part of the gesture and labelled "
                                                  "none, so live spotting waits for the whole gesture (default 0)")),
     ("--dropout", "dropout", dict(type=float, help="dropout before the classifier (default 0.7, TSN's)")),
-    ("--steps", "steps", dict(type=_positive_int, help="optimizer steps")),
+    ("--steps", "steps", dict(type=positive_int, help="optimizer steps")),
     ("--epochs", "epochs", dict(type=positive_float, help="passes over the training videos (default 80)")),
-    ("--batch", "batch", dict(type=_positive_int, help="videos per step (default 8)")),
+    ("--batch", "batch", dict(type=positive_int, help="videos per step (default 8)")),
     ("--lr", "lr", dict(type=positive_float, help="initial lr (default 0.005 sgd, 0.001 adam), x0.1 at 60%%, 90%%")),
     ("--flow-lr", "flow_lr", dict(type=positive_float, help="flow network lr end-to-end (Adam, default 1e-5)")),
     ("--optimizer", "optimizer", dict(choices=["sgd", "adam"], help="sgd (TSN's, momentum 0.9) or adam")),
@@ -69,11 +54,11 @@ _TRAIN_FLAGS = [
                                                         "where the data set has it (default 0.1; 0 = off)")),
     ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
                                       help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),
-    ("--devices", "devices", dict(type=_devices, help="devices (default 1)")),
+    ("--devices", "devices", dict(type=devices, help="devices (default 1)")),
     ("--workers", "workers", dict(type=int, help="loader processes (default 0 on <= 2 cores)")),
     ("--seed", "seed", dict(type=int, help="seed of weights, data order and augmentation (default 0)")),
-    ("--log-every", "log_every", dict(type=_positive_int, help="train/log.jsonl line every N steps (default 10)")),
-    ("--ckpt-every", "ckpt_every", dict(type=_positive_int, help="checkpoint every N steps (default 100)")),
+    ("--log-every", "log_every", dict(type=positive_int, help="train/log.jsonl line every N steps (default 10)")),
+    ("--ckpt-every", "ckpt_every", dict(type=positive_int, help="checkpoint every N steps (default 100)")),
 ]
 
 
@@ -87,7 +72,7 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue DIR/train/last.ckpt: the same data, augmentation and dropout draws, so the weights "
                         "are those of an uninterrupted run")
-    p.add_argument("--stop-at", type=_positive_int, metavar="STEP",
+    p.add_argument("--stop-at", type=positive_int, metavar="STEP",
                    help="pause after this step (checkpointed and exported; --resume finishes the same schedule)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
@@ -101,9 +86,9 @@ def register(sub) -> None:
                    help="read the flow from this cache (`gesture extract-flow` with the model's method, size and "
                         "pool) instead of computing it: fast, and the only way for a model trained on exact flow")
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
-    p.add_argument("--snippets", type=_positive_int, default=25, help="snippets per video (default 25, TSN's)")
-    p.add_argument("--limit", type=_positive_int, help="only the first N videos")
-    p.add_argument("--every", type=_positive_int, metavar="K",
+    p.add_argument("--snippets", type=positive_int, default=25, help="snippets per video (default 25, TSN's)")
+    p.add_argument("--limit", type=positive_int, help="only the first N videos")
+    p.add_argument("--every", type=positive_int, metavar="K",
                    help="every K-th video (a spread subset: every class and person; before --limit)")
     p.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto")
     p.add_argument("--device", default="cpu", help="torch device (default cpu)")
