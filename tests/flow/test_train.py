@@ -15,7 +15,7 @@ from miburi.errors import MiburiError
 from miburi.flow.data.synth_chairs import generate_chairs, pair_paths
 from miburi.flow.methods import load_method
 from miburi.flow.train import TrainConfig, load_checkpoint, make_schedule, resolve_precision, train
-from miburi.flow.train.data import StepBatchSampler
+from miburi.utils.training import StepBatchSampler
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*")
 

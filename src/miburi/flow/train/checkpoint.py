@@ -10,38 +10,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
 from miburi.errors import MiburiError
-from miburi.utils.atomic import atomic_path
+from miburi.utils import training
 
 FORMAT = "miburi-flow-train/1"
 LAST = "last.ckpt"
 
 
 def save_checkpoint(path: str | Path, payload: dict) -> None:
-    payload = {"format": FORMAT, **payload}
-    with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+    training.save_checkpoint(path, payload, fmt=FORMAT)
 
 
 def load_checkpoint(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise MiburiError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any decoder failure means "not a checkpoint"
-        raise MiburiError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {str(exc)[:120]})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        raise MiburiError(f"{path}: not a miburi training checkpoint (expected format {FORMAT})")
-    return ckpt
-
-
-def clean_stale_temps(out: Path) -> None:
-    """Temp files of a save that a kill interrupted (atomic_path names them '.<stem>.tmp<pid>')."""
-    for p in out.glob(".*.tmp*"):
-        p.unlink(missing_ok=True)
+    return training.load_checkpoint(path, fmt=FORMAT)
 
 
 def check_compatible(ckpt: dict, path: Path, *, model: str | None, width: float | None) -> None:

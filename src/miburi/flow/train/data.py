@@ -9,47 +9,20 @@ its random numbers are drawn from (seed, step) too.
 
 from __future__ import annotations
 
-import sys
-from functools import lru_cache
-
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, Sampler
+from torch.utils.data import DataLoader, Dataset
 
-from miburi.errors import DataError, MiburiError
+from miburi.errors import DataError
 from miburi.flow.augment import AugmentConfig, geometric
+from miburi.utils.training import step_loader
 
 
 def step_generator(seed: int, step: int, tag: int) -> torch.Generator:
     """A torch generator for (seed, step, purpose), well mixed (no seed+step collisions)."""
     state = np.random.SeedSequence([int(seed), int(step), int(tag)]).generate_state(2, np.uint64)
     return torch.Generator().manual_seed(int(state[0] % (2**63)))
-
-
-class StepBatchSampler(Sampler):
-    """Yields, for steps start..stop-1, the list of (step, index) keys of this rank's share."""
-
-    def __init__(self, n: int, *, batch: int, seed: int, start: int, stop: int, rank: int = 0, world: int = 1):
-        if n < 1:
-            raise MiburiError("the training set is empty")
-        self.n, self.batch, self.seed = n, batch, seed
-        self.start, self.stop, self.rank, self.world = start, stop, rank, world
-
-    @lru_cache(maxsize=4)
-    def _perm(self, epoch: int) -> np.ndarray:
-        return np.random.default_rng([self.seed, epoch, 0xC4A1]).permutation(self.n)
-
-    def indices(self, step: int) -> list[int]:
-        ks = range(step * self.batch, (step + 1) * self.batch)
-        return [int(self._perm(k // self.n)[k % self.n]) for k in ks][self.rank :: self.world]
-
-    def __iter__(self):
-        for step in range(self.start, self.stop):
-            yield [(step, i) for i in self.indices(step)]
-
-    def __len__(self) -> int:
-        return max(0, self.stop - self.start)
 
 
 class KeyedDataset(Dataset):
@@ -116,16 +89,9 @@ class FlowDataModule(L.LightningDataModule):
         self.start, self.stop, self.workers = start, stop, workers
 
     def train_dataloader(self) -> DataLoader:
-        rank, world = 0, 1
-        if self.trainer is not None:
-            rank, world = self.trainer.global_rank, self.trainer.world_size
-        if self.batch % world:
-            raise MiburiError(f"--batch {self.batch} must be a multiple of the device count {world}")
-        sampler = StepBatchSampler(len(self.dataset), batch=self.batch, seed=self.seed, start=self.start,
-                                   stop=self.stop, rank=rank, world=world)
-        collate = AugmentCollate(crop_hw=self.crop_hw, augment=self.augment, seed=self.seed, names=self.dataset.names,
-                                 share=(rank, world))
-        return DataLoader(self.dataset, batch_sampler=sampler, collate_fn=collate, num_workers=self.workers,
-                          worker_init_fn=_worker_init if self.workers else None,
-                          multiprocessing_context="fork" if self.workers and sys.platform == "linux" else None,
-                          persistent_workers=False)
+        def collate(share):
+            return AugmentCollate(crop_hw=self.crop_hw, augment=self.augment, seed=self.seed,
+                                  names=self.dataset.names, share=share)
+
+        return step_loader(self.dataset, batch=self.batch, seed=self.seed, start=self.start, stop=self.stop,
+                           trainer=self.trainer, collate=collate, workers=self.workers, worker_init=_worker_init)

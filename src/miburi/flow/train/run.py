@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import logging
 import sys
-import warnings
 from pathlib import Path
 
 import lightning as L
@@ -14,8 +12,9 @@ import torch
 from miburi.errors import MiburiError
 from miburi.flow.augment import AugmentConfig
 from miburi.flow.profile import count_params
+from miburi.utils.training import clean_stale_temps, quiet_lightning
 
-from .checkpoint import LAST, check_compatible, clean_stale_temps, load_checkpoint
+from .checkpoint import LAST, check_compatible, load_checkpoint
 from .config import FIXED_ON_RESUME, TrainConfig, accelerator, resolve_precision
 from .data import FlowDataModule
 from .export import export_checkpoint
@@ -50,14 +49,6 @@ def _datasets(cfg: TrainConfig):
         raise MiburiError(f"{cfg.dataset}: no training pairs")
     val_set = parse_dataset_spec(cfg.val) if cfg.val else None
     return train_set, val_set
-
-
-def _quiet_lightning() -> None:
-    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
-        logging.getLogger(name).setLevel(logging.WARNING)
-    warnings.filterwarnings("ignore", message=r".*does not have many workers.*")
-    warnings.filterwarnings("ignore", message=r".*smaller than the logging interval.*")
-    warnings.filterwarnings("ignore", message=r".*`training_step` returned `None`.*")
 
 
 def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | None = None,
@@ -131,7 +122,7 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
           f"{f' of {schedule.steps}' if stop < schedule.steps else ''} ({cfg.schedule}, lr {cfg.lr:g}, "
           f"halved at {list(schedule.milestones)}), batch {cfg.batch}, crop {cfg.crop[0]}x{cfg.crop[1]}, "
           f"{precision}, {accel}, out {out}", file=sys.stderr)
-    _quiet_lightning()
+    quiet_lightning()
     callbacks: list[L.Callback] = [monitor]
     if cfg.progress:
         from lightning.pytorch.callbacks import TQDMProgressBar

@@ -19,12 +19,12 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from miburi.errors import DataError, MiburiError
-from miburi.flow.train.data import StepBatchSampler
 from miburi.gesture.data.base import GestureDataset, VideoItem
 from miburi.gesture.data.video import TruncatedVideo, read_video
 from miburi.gesture.flowcache import clip_dir, read_flow_stacks, read_marker
 from miburi.gesture.tsn.sampling import snippet_fields, train_offsets
 from miburi.gesture.tsn.transforms import mirror_labels, train_transform
+from miburi.utils.training import step_loader
 
 
 def sample_rng(seed: int, step: int, index: int, tag: int) -> np.random.Generator:
@@ -241,13 +241,6 @@ class ClipDataModule(L.LightningDataModule):
         self.batch, self.seed, self.start, self.stop, self.workers = batch, seed, start, stop, workers
 
     def train_dataloader(self) -> DataLoader:
-        rank, world = 0, 1
-        if self.trainer is not None:
-            rank, world = self.trainer.global_rank, self.trainer.world_size
-        if self.batch % world:
-            raise MiburiError(f"--batch {self.batch} must be a multiple of the device count {world}")
-        sampler = StepBatchSampler(len(self.dataset), batch=self.batch, seed=self.seed, start=self.start,
-                                   stop=self.stop, rank=rank, world=world)
-        return DataLoader(self.dataset, batch_sampler=sampler, collate_fn=collate, num_workers=self.workers,
-                          worker_init_fn=_worker_init if self.workers else None,
-                          multiprocessing_context="fork" if self.workers and sys.platform == "linux" else None)
+        return step_loader(self.dataset, batch=self.batch, seed=self.seed, start=self.start, stop=self.stop,
+                           trainer=self.trainer, collate=lambda share: collate, workers=self.workers,
+                           worker_init=_worker_init)

@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 import lightning as L
-import torch
 
 from miburi.errors import MiburiError
-from miburi.utils.atomic import atomic_path
+from miburi.utils import training
 
 FORMAT = "miburi-tsn-train/1"
 LAST = "last.ckpt"
@@ -24,21 +23,11 @@ LOG = "log.jsonl"
 
 
 def save_checkpoint(path: Path, payload: dict) -> None:
-    with atomic_path(path) as tmp:
-        torch.save({"format": FORMAT, **payload}, tmp)
+    training.save_checkpoint(path, payload, fmt=FORMAT)
 
 
 def load_checkpoint(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise MiburiError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any decoder failure means "not a checkpoint"
-        raise MiburiError(f"{path}: cannot read checkpoint ({type(exc).__name__}: {str(exc)[:120]})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        raise MiburiError(f"{path}: not a miburi TSN training checkpoint (expected format {FORMAT})")
-    return ckpt
+    return training.load_checkpoint(path, fmt=FORMAT, what="TSN training")
 
 
 def append_jsonl(path: Path, record: dict) -> None:

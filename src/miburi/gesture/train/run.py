@@ -13,12 +13,11 @@ import torch
 
 from miburi.errors import MiburiError
 from miburi.flow.profile import count_params
-from miburi.flow.train.checkpoint import clean_stale_temps
 from miburi.flow.train.config import accelerator, resolve_precision
-from miburi.flow.train.run import _quiet_lightning
 from miburi.gesture.tsn.model import TSN
 from miburi.gesture.tsn.rgb import RGB, field_channels, load_input
 from miburi.utils.atomic import atomic_write_text
+from miburi.utils.training import clean_stale_temps, quiet_lightning
 
 from .config import FIXED_ON_RESUME, TSNTrainConfig
 from .data import CachedClips, ClipDataModule, FrameClips, check_labels, gesture_spans, scan_cache
@@ -193,7 +192,7 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
               f"{'end-to-end' if cfg.end_to_end else '(fixed)'}: steps {start}..{stop}"
               f"{f' (of {total})' if stop < total else ''}, batch {cfg.batch}, "
               f"{cfg.optimizer} lr {cfg.lr:g}, {precision}, {accel}, out {out}", file=sys.stderr)
-        _quiet_lightning()
+        quiet_lightning()
         warnings.filterwarnings("ignore", message=r".*module\(s\) in eval mode.*")  # ours, on purpose
         trainer = L.Trainer(accelerator=accel, devices=cfg.devices, precision=precision, max_epochs=1, max_steps=-1,
                             logger=False, enable_checkpointing=False, enable_model_summary=False,
