@@ -75,6 +75,9 @@ def test_rgb_stream_trains_evaluates_and_fuses_with_saved_scores(tmp_path, capsy
     a, b = json.loads(cached.read_text()), json.loads(frames.read_text())
     assert a["accuracy"] == 1.0  # colour, which no flow sees
     assert [v["predicted"] for v in a["per_video"]] == [v["predicted"] for v in b["per_video"]]  # frames as cached
+    clip = str(next(videos.rglob("*.mp4")))
+    assert main(["run", "--source", clip, "--model", str(model)]) == 2  # live spotting reads flow
+    assert "RGB-stream model scores clips" in capsys.readouterr().err
     fused = tmp_path / "fused.json"
     capsys.readouterr()
     assert main(["gesture", "fuse-scores", str(cached), str(frames), "--weights", "1,1.5", "--json", str(fused)]) == 0

@@ -150,6 +150,9 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
         _log(f"note: {', '.join(silent)} {'has' if len(silent) == 1 else 'have'} no command in {commands.source}: "
              "recognised, nothing sent")
     flow = _flow(args, recognizer)
+    if getattr(flow, "model_name", None) == "rgb":  # the ring, the gate's energy and the windows are flow's
+        raise MiburiError(f"{args.model}: an RGB-stream model scores clips (`miburi gesture eval`, fused with a flow "
+                          "model's scores by `gesture fuse-scores`); live spotting reads flow")
     motion = GateConfig(energy_on=args.energy_on, energy_off=args.energy_off, hold=args.hold,
                         max_gesture=2 * args.window)
     # without the gate a gesture stays in the trailing window for `window` s: cool down that long
