@@ -81,14 +81,15 @@ def test_stale_command_is_dropped():
 def test_twitch_is_too_short_and_a_gesture_cut_by_the_stream_end_is_no_command():
     ds = run(Spotter(CLASSES), [(1, STILL, YES), (0.2, MOVE, YES), (1, STILL, YES)])
     assert [d.kind for d in ds] == ["short"]
-    for tail in (0.0, 0.3):  # the clip ends mid-gesture, or before `hold` s of stillness ended it
+    for tail in (0.0, 0.1):  # the clip ends mid-gesture: cut, never commanded
         ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES), (tail, STILL, YES)])
         assert [(d.kind, d.gesture) for d in ds] == [("cut", "no")] and commands(ds) == []
         assert round(ds[0].start * 20) / 20 == 1.1 and "ended before the gesture" in ds[0].reason
-    ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES), (0.5, STILL, YES)])  # seen to end: commanded
-    assert commands(ds) == [("no", 1.1, 3.05)]
-    ds = run(Spotter(CLASSES, DecisionConfig(gate=False)), [(1, STILL, YES), (2, MOVE, YES)])  # classifier segments
-    assert [d.kind for d in ds] == ["cut"]
+    for tail in (0.35, 0.5):  # at rest when it ends (before or after the gate's `hold` closed it): commanded
+        ds = run(Spotter(CLASSES), [(1, STILL, YES), (2, MOVE, YES), (tail, STILL, YES)])
+        assert commands(ds) == [("no", 1.1, 3.05)]
+    nogate = DecisionConfig(gate=False)  # classifier segments: nothing says whether the person still moves
+    assert [d.kind for d in run(Spotter(CLASSES, nogate), [(1, STILL, YES), (2, MOVE, YES)])] == ["command"]
 
 
 def test_energy_spikes_are_smoothed_out():

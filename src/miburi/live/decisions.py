@@ -10,9 +10,11 @@ A continuous classifier answers every 0.25 s, but a robot must act once per gest
    of the last commanded one is suppressed (one gesture split by a pause is one command), and
    one that would reach the robot later than `max_latency` s after the person stopped is
    dropped: a late "yes" is worse than none.
-4. a gesture still going when the source ends (or the run is stopped) is `cut`, never commanded:
-   live, a command waits for the person to stop; a recording that ends mid-motion (a sign cut
-   off, a clip trimmed at the last frame) has not shown that the gesture ended.
+4. with the gate, a gesture still moving when the source ends (or the run is stopped: the
+   gate's last motion within `end_still` s of the end) is `cut`, never commanded: a recording
+   that stops mid-motion (a sign cut off, a clip trimmed at its last frame) has not shown that
+   the gesture ended. One that had come to rest is decided as usual, and so is a classifier
+   segment (without the gate nothing says whether the person still moves).
 With `gate=False` segments come from the classifier alone: a segment opens when a class other
 than `none` passes the threshold and closes when no class is held any more.
 """
@@ -40,6 +42,7 @@ class DecisionConfig:
     min_gesture: float = 0.5
     max_latency: float = 2.0
     pre_roll: float = 0.5  # s of rest before a gesture that its windows include
+    end_still: float = 0.25  # s of rest before the end of the source that a gesture needs not to be `cut`
     none_class: str = "none"
     gate: bool = True
     motion: GateConfig = field(default_factory=GateConfig)
@@ -148,12 +151,13 @@ class Spotter:
             self.segment = _Segment(start=t)
 
     def finish(self, t: float, wall: float, probs: np.ndarray | None, now: float) -> list[Decision]:
-        """End of stream: a gesture still open ends with its last motion and is decided `cut`
-        (what it looked like is reported; nothing is commanded)."""
+        """End of stream: a gesture still open ends with its last motion; if the person was
+        still moving it is decided `cut` (what it looked like is reported, nothing commanded)."""
         if self.segment is not None and self._closed is None:
+            self._cut = self.cfg.gate and self.gate.open and t - self.gate.last_motion < self.cfg.end_still
             event = self.gate.force_close(t, wall) if self.cfg.gate else None
             end, end_wall = (event.end, event.end_wall) if event else (t, wall)
-            self._closed, self.segment, self._cut = (self.segment, end, end_wall), None, True
+            self._closed, self.segment = (self.segment, end, end_wall), None
         try:
             return self.step(t, probs, now)
         finally:

@@ -48,6 +48,11 @@ class MotionGate:
     def open(self) -> bool:
         return self.start is not None
 
+    @property
+    def last_motion(self) -> float:
+        """Stream time of the last field whose (median) energy was above the close level."""
+        return self._last[0]
+
     def floor(self) -> float:
         if not self._quiet:
             return 0.0
