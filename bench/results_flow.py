@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from miburi.flow.models import model_info
+
 REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
 CLASSICAL = ["tvl1", "dis-medium", "dis-fast", "farneback", "zero"]  # zero flow: the no-learning floor
@@ -62,11 +64,10 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-THREADS: list[str] = []  # ["--threads", N] when the study pins a thread count
 
 
 def miburi(*args: str, log: Path | None = None) -> None:
-    cmd = [sys.executable, "-m", "miburi", *args, *(THREADS if args[:2] == ("flow", "train") else [])]
+    cmd = [sys.executable, "-m", "miburi", *args]  # a pinned thread count reaches it as OMP_NUM_THREADS
     print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
     with open(log, "a") if log else open(os.devnull, "w") as fh:
         proc = subprocess.run(cmd, cwd=REPO, stdout=fh if log else None, stderr=subprocess.STDOUT if log else None)
@@ -190,12 +191,10 @@ def common_step(curve: dict[str, dict[int, float]]) -> int | None:
     return max(shared) if shared else None
 
 
-NAMES = {"flownets": "FlowNetS", "flownext32": "FlowNeXt32", "attflownext32": "AttFlowNeXt32",
-         "midflownext32": "MidFlowNeXt32", "attmidflownext32": "AttMidFlowNeXt32"}
+NAMES = {m: model_info(m).paper_name for m in MODELS}
 # Table III's runtime (s, TITAN X) and parameters (M), for the paper's cost claims (Sec. IV-A):
 # attention makes the network faster and smaller, midway faster but larger, both together slower
-PAPER_COST = {"flownext32": (0.066, 33.8), "attflownext32": (0.060, 26.8), "midflownext32": (0.055, 51.2),
-              "attmidflownext32": (0.074, 48.4)}
+PAPER_COST = {m: (model_info(m).paper_seconds, model_info(m).paper_params / 1e6) for m in MODELS}
 
 
 def cost_claims(rows: dict[str, dict]) -> list[str]:
@@ -371,13 +370,14 @@ def write_section(results: Path, text: str) -> None:
 def main(argv=None) -> int:
     a = parse_args(argv)
     t0 = time.time()
-    os.chdir(REPO)
+    for key in ("data", "runs", "records", "docs", "keep"):  # relative to the repository, wherever it runs from
+        setattr(a, key, str(REPO / getattr(a, key)))
     runs, docs, records = Path(a.runs), Path(a.docs), Path(a.records)
     if a.threads:
         import torch
 
         torch.set_num_threads(a.threads)
-        THREADS[:] = ["--threads", str(a.threads)]
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)  # every miburi it runs inherits it
     runs.mkdir(parents=True, exist_ok=True)
     models = [m for m in a.models.split(",") if m]
     w, h = (int(v) for v in a.size.split("x"))
