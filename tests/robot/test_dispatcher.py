@@ -61,10 +61,12 @@ def test_side_without_request_and_expiry():
 
 def test_robot_sim_cli_reads_json_lines(tmp_path):
     lines = [{"gesture": g, "command": CMDS[g]} for g in ("bring-drink", "on-the-left", "yes")]
+    lines.append({"gesture": "swipe-right", "command": {"action": "turn", "degrees": -90}})  # another vocabulary
     log = tmp_path / "cmds.jsonl"
     log.write_text("\n".join(json.dumps(x) for x in lines) + "\nnot json\n")
     r = subprocess.run([sys.executable, "-m", "miburi", "robot-sim", "--input", str(log)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.splitlines()[-1] == "robot: executing: bring the drink (on the left)"
-    assert "line 4: not a JSON object" in r.stderr
+    assert r.stdout.splitlines()[-2:] == ["robot: executing: bring the drink (on the left)",
+                                          "robot: executing: turn degrees=-90"]
+    assert "line 5: not a JSON object" in r.stderr
