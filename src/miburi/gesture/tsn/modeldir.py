@@ -1,6 +1,7 @@
 """A deployable gesture model is one folder, self-contained::
 
-    DIR/card.json           classes, backbone, segments, input size, flow method/size/width
+    DIR/card.json           classes (any vocabulary), backbone, segments, input size, flow
+                            method/size/width (method `rgb`: TSN's RGB stream, 3 channels a field)
     DIR/model.safetensors   the TSN (backbone + classifier)
     DIR/flow.safetensors    the flow network that produced its training flow (+ flow.json, the
                             flow model card), absent for a classical method
