@@ -19,7 +19,6 @@ import dataclasses
 import datetime as dt
 import json
 import os
-import platform
 import shlex
 import shutil
 import subprocess
@@ -101,7 +100,7 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
     from miburi.gesture.layout import scan_videos
     from miburi.gesture.synth.sequence import Scripted, parse_script, render_sequence
     from miburi.live.score import score
-    from miburi.robot.app import DEMO_SPOTTING
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig
 
     w = ROOT / W
     if not resume:
@@ -172,11 +171,11 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
         results[name] = {k: v for k, v in stage(f"evaluate ({name})", scored).items()
                          if k in ("accuracy", "videos", "per_class")}
 
-    def run(flags: list[str], lookback: float, tag: str) -> dict:
+    def run(spotting: dict, lookback: float, tag: str) -> dict:
         (w / "ours.yaml").write_text(COMMANDS)
         log = f"{W}/commands{tag}.jsonl"
-        argv = ["run", "--source", f"bag:{W}/robot_u05.bag", "--model", f"{W}/model", "--commands",
-                f"{W}/ours.yaml", *flags, "--sink", f"jsonl:{log}"]
+        argv = ["run", *LiveConfig(source=f"bag:{W}/robot_u05.bag", model=f"{W}/model", commands=f"{W}/ours.yaml",
+                                   sinks=[f"jsonl:{log}"], **spotting).flags()]
         (ROOT / log).unlink(missing_ok=True)
         secs = sh(argv)
         sent = [json.loads(x) for x in (ROOT / log).read_text().splitlines() if x.strip()]
@@ -189,21 +188,16 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
 
     # the defaults (motion gate: a command's window brackets the motion it saw), then the
     # classifier spotting `miburi demo` uses on generated scenes (windows end at the decision)
-    stage("run", lambda: run([], 0.0, ""))
-    demo = [x for k, v in DEMO_SPOTTING.items() for x in (["--" + k.replace("_", "-")] if v is True
-                                                          else ["--" + k.replace("_", "-"), str(v)])]
-    stage("run (demo spotting)", lambda: run(demo, float(DEMO_SPOTTING["window"]), "_demo"))
+    stage("run", lambda: run({}, 0.0, ""))
+    stage("run (demo spotting)", lambda: run(DEMO_SPOTTING, float(DEMO_SPOTTING["window"]), "_demo"))
     return {"date": dt.date.today().isoformat(), "machine": machine(threads), "seed": SEED, "names": NAMES,
             "script": SCRIPT, "steps": stage.steps, "results": results}
 
 
 def machine(threads: int) -> str:
-    cpu = platform.processor() or "cpu"
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {threads or 'all'} torch thread(s)"
+    from miburi.flow.train.export import cpu_name
+
+    return f"{cpu_name()}, {os.cpu_count()} cores, {threads or 'all'} torch thread(s)"
 
 
 def render(rec: dict) -> str:

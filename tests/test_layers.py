@@ -85,7 +85,7 @@ def test_no_import_cycles_between_modules():
     def visit(m: str, path: list[str]) -> None:
         state[m] = 1
         for n in sorted(graph.get(m, ())):
-            if n.endswith("__init__") or n not in graph:
+            if n not in graph:
                 continue
             if state.get(n) == 1:
                 cycles.append(" -> ".join(path[path.index(n):] + [n]))

@@ -109,3 +109,15 @@ def test_run_with_a_vocabulary_of_ones_own(setup, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == (f"miburi: error: {cmds}: maps wave, which the model does not recognise "
                    "(its classes: swipe-left, swipe-right)")
+
+
+def test_a_live_config_and_its_run_flags_are_one_to_one():
+    import dataclasses
+
+    from miburi.cli.main import build_parser
+    from miburi.robot.app import DEMO_SPOTTING, LiveConfig
+
+    cfg = LiveConfig(source="bag:robot.bag", sinks=["stdout", "jsonl:c.jsonl"], model="m", threads=1, **DEMO_SPOTTING)
+    args = build_parser().parse_args(["run", *cfg.flags()])
+    fields = {f.name for f in dataclasses.fields(LiveConfig)} - {"sinks"}
+    assert LiveConfig(sinks=args.sink, **{n: getattr(args, n) for n in fields}) == cfg

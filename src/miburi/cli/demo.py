@@ -18,23 +18,6 @@ from miburi.errors import MiburiError
 SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"
 
 
-def _flags(cfg) -> list[str]:
-    """The `miburi run` flags that give `cfg` (shown to the user, never parsed back)."""
-    import dataclasses
-
-    out = []
-    for f in dataclasses.fields(cfg):
-        value = getattr(cfg, f.name)
-        if f.name == "source" or value == f.default:
-            continue
-        flag = "--" + ("sink" if f.name == "sinks" else f.name.replace("_", "-"))
-        if value is True:
-            out.append(flag)
-        else:
-            out += [x for v in (value if isinstance(value, list) else [value]) for x in (flag, str(v))]
-    return ["--source", cfg.source, *out]
-
-
 def register(sub) -> None:
     p = sub.add_parser("demo", help="run the main job on its embedded default", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/demo", help="folder for the videos and the command log (default out/demo)")
@@ -86,7 +69,7 @@ def cmd_demo(args) -> int:
     cfg = LiveConfig(source=str(scene), sinks=[f"jsonl:{out / 'commands.jsonl'}"], realtime=not args.fast,
                      save=None if args.no_save else str(out / "annotated.mp4"), model=args.model,
                      threads=args.threads, **DEMO_SPOTTING)
-    run_argv = ["run", *_flags(cfg)]
+    run_argv = ["run", *cfg.flags()]
     (out / "commands.jsonl").unlink(missing_ok=True)
 
     def say(sentence: str, message: dict) -> None:

@@ -86,9 +86,9 @@ def vocabulary(names: Iterable[str], *, listed: Sequence[str] = ()) -> list[str]
 
 
 def _order(classes: Sequence[str]):
-    """Sort key for rows and clips: class order, then user, then repetition."""
+    """Sort key for annotation rows: class order, then user, then repetition."""
     rank = {c: i for i, c in enumerate(classes)}
-    return lambda a: (rank[a.gesture], a.user, a.repetition if hasattr(a, "repetition") else a.rep)
+    return lambda a: (rank[a.gesture], a.user, a.repetition)
 
 
 @dataclass(frozen=True, order=True)
@@ -289,6 +289,15 @@ def read_class_index(path: str | os.PathLike) -> dict[str, int]:
             raise DataError(f"{p}:{n}: expected '<index> <class>', got {line!r}")
         out[check_gesture(parts[1], where=f"{p}:{n}")] = int(parts[0])
     return out
+
+
+def listed_classes(root: str | os.PathLike) -> list[str]:
+    """ROOT/classInd.txt's classes in index order, or [] where the root has none."""
+    path = Path(root) / CLASS_IND
+    if not path.is_file():
+        return []
+    index = read_class_index(path)
+    return sorted(index, key=index.get)
 
 
 def read_split_list(path: str | os.PathLike, class_ind: dict[str, int] | None = None) -> list[tuple[str, int]]:

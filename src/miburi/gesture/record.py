@@ -25,13 +25,12 @@ from miburi.errors import DataError, MiburiError
 from miburi.gesture.data.video import iter_frames, probe_video
 from miburi.gesture.layout import (
     ANNOTATIONS,
-    CLASS_IND,
     VIDEO_EXTS,
     Annotation,
     ClipId,
     check_gesture,
+    listed_classes,
     read_annotations,
-    read_class_index,
     scan_videos,
     video_path,
     write_annotations,
@@ -129,30 +128,43 @@ def file_take(frames: Iterable[np.ndarray], *, root: str | os.PathLike, gesture:
             other.unlink()
     ann = Annotation(target.relative_to(root).as_posix(), gesture, int(user), rep, n, float(fps), w, h, 1, n)
     rows = [r for r in rows if r.clip != clip] + [ann]
-    listed = read_class_index(root / CLASS_IND) if (root / CLASS_IND).is_file() else {}
     write_annotations(root, rows)
-    write_tsn_lists(root, rows, listed=sorted(listed, key=listed.get))  # a new class goes last: indices stay
+    write_tsn_lists(root, rows, listed=listed_classes(root))  # a new class goes last: indices stay
     return ann
 
 
-def cut_frames(src: str | os.PathLike, *, start: float | None = None, end: float | None = None):
-    """Frames of `src` with start <= t < end seconds (times from the first frame)."""
+def _check_cut(start: float | None, end: float | None) -> None:
     if start is not None and start < 0:
         raise MiburiError(f"--start must be >= 0, got {start}")
     if end is not None and end <= (start or 0.0):
         raise MiburiError(f"--end ({end}) must be after --start ({start or 0})")
+
+
+def _cut(timed, start: float | None, end: float | None):
+    """The (t, frame) of `timed` (times from its first frame, in order) with start <= t < end."""
+    for t, frame in timed:
+        if end is not None and t >= end - 1e-6:
+            return
+        if start is None or t >= start - 1e-6:
+            yield t, frame
+
+
+def cut_frames(src: str | os.PathLike, *, start: float | None = None, end: float | None = None):
+    """Frames of `src` with start <= t < end seconds (times from the first frame)."""
+    _check_cut(start, end)
     it = iter_frames(src, with_times=True)
-    t_first = None
     try:
-        for t, frame in it:
-            t_first = t if t_first is None else t_first
-            rel = t - t_first
-            if end is not None and rel >= end - 1e-6:
-                break
-            if start is None or rel >= start - 1e-6:
-                yield frame
+        yield from (frame for _, frame in _cut(_from_first(it), start, end))
     finally:
         it.close()
+
+
+def _from_first(timed):
+    """(t, frame) with t counted from the first frame."""
+    first = None
+    for t, frame in timed:
+        first = t if first is None else first
+        yield t - first, frame
 
 
 def record_from_file(src: str | os.PathLike, *, root: str | os.PathLike, gesture: str, user: int,
@@ -175,18 +187,13 @@ def record_from_bag(spec: str, *, root: str | os.PathLike, gesture: str, user: i
     into the layout; the frame rate is the cut's own (from the message times) unless `fps`."""
     from miburi.ros.bag import BagImages, parse_bag_spec
 
-    if start is not None and start < 0:
-        raise MiburiError(f"--start must be >= 0, got {start}")
-    if end is not None and end <= (start or 0.0):
-        raise MiburiError(f"--end ({end}) must be after --start ({start or 0})")
+    _check_cut(start, end)
     path, topic = parse_bag_spec(spec)
     bag = BagImages(path, topic)
     times, frames = [], []
     try:
-        for t, image in bag.frames():
-            if end is not None and t >= end - 1e-6:
-                break
-            if image is None or (start is not None and t < start - 1e-6):
+        for t, image in _cut(bag.frames(), start, end):  # bag times count from the first image already
+            if image is None:
                 continue
             if frames and image.shape != frames[0].shape:
                 raise DataError(f"{path}: {bag.topic} changes image size at {t:.3f} s "

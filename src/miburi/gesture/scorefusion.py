@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from miburi.errors import MiburiError
+from miburi.gesture.train.evaluate import confusion_metrics
 from miburi.gesture.tsn.fusion import fusion_weights
 
 
@@ -44,17 +45,11 @@ def fuse_scores(paths: list[str | Path], weights: list[float] | None = None) -> 
         raise MiburiError(f"{', '.join(map(str, paths))}: no clip scored by all of them")
     classes = list(first["classes"])
     w = np.asarray(weights) / np.sum(weights)
-    confusion = np.zeros((len(classes), len(classes)), np.int64)
     videos = []
     for clip in shared:
         probs = sum(wi * np.asarray(t[clip]["probs"], np.float64) for wi, t in zip(w, tables))
-        label, pred = tables[0][clip]["label"], classes[int(np.argmax(probs))]
-        confusion[classes.index(label), classes.index(pred)] += 1
-        videos.append({"clip_id": clip, "label": label, "predicted": pred, "confidence": float(probs.max()),
-                       "probs": [round(float(v), 5) for v in probs]})
-    support = confusion.sum(axis=1)
-    return {"accuracy": float(np.trace(confusion) / len(shared)), "videos": len(shared), "classes": classes,
-            "per_class": {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(classes)},
-            "support": {c: int(s) for c, s in zip(classes, support)}, "confusion": confusion.tolist(),
-            "dataset": first.get("dataset"), "fused": [str(p) for p in paths], "weights": list(map(float, weights)),
+        videos.append({"clip_id": clip, "label": tables[0][clip]["label"], "predicted": classes[int(np.argmax(probs))],
+                       "confidence": float(probs.max()), "probs": [round(float(v), 5) for v in probs]})
+    scores = confusion_metrics(classes, [(classes.index(v["label"]), classes.index(v["predicted"])) for v in videos])
+    return {**scores, "dataset": first.get("dataset"), "fused": [str(p) for p in paths], "weights": list(map(float, weights)),
             "left_out": sum(len(t) for t in tables) - len(shared) * len(tables), "per_video": videos}

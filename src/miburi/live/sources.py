@@ -214,8 +214,9 @@ def open_source(
         from .src_bag import BagSession
 
         path, topic = parse_bag_spec(spec[4:])
-        BagSession(path, topic).close()  # a foreign or damaged bag, or no image topic: the error now, not in a thread
-        return FrameStream(lambda: BagSession(path, topic), name=spec, live=False, pace=realtime, **kw)
+        first = [BagSession(path, topic)]  # a foreign or damaged bag, or no image topic: the error now, not in a thread
+        return FrameStream(lambda: first.pop() if first else BagSession(path, topic), name=spec, live=False,
+                           pace=realtime, **kw)
     if spec.startswith("ros:"):
         from .src_ros import RosImageSession
 

@@ -10,6 +10,7 @@ stderr and survived.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import signal
 import sys
 import threading
@@ -57,6 +58,21 @@ class LiveConfig:
     show: int | None = None
     save: str | None = None
     verbose: bool = False
+
+    def flags(self) -> list[str]:
+        """The `miburi run` flags that give this config (to show or rerun it; the CLI maps flags
+        to fields one to one, `sinks` being the repeated `--sink`)."""
+        out = ["--source", self.source]
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "source" or value == f.default:
+                continue
+            flag = "--" + ("sink" if f.name == "sinks" else f.name.replace("_", "-"))
+            if value is True:
+                out.append(flag)
+            else:
+                out += [x for v in (value if isinstance(value, list) else [value]) for x in (flag, str(v))]
+        return out
 
     def __post_init__(self) -> None:
         for name in ("window", "hop", "timeout", "fps", "max_latency"):
@@ -129,6 +145,8 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     called with (stream time, class probabilities) of every window, e.g. to replay spotting."""
     import torch
 
+    from miburi.gesture.layout import NEGATIVE
+    from miburi.gesture.tsn.rgb import RGB
     from miburi.live.decisions import DecisionConfig, Spotter
     from miburi.live.gate import GateConfig
     from miburi.live.pipeline import Pipeline, PipelineConfig
@@ -145,12 +163,12 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     commands = load_commands(args.commands)
     recognizer = load_recognizer(_model_dir(args.model), **({"snippets": args.snippets} if args.snippets else {}))
     commands = commands.for_classes(recognizer.classes, strict=args.commands is not None)
-    silent = [c for c in recognizer.classes if c != "none" and commands.get(c) is None]
+    silent = [c for c in recognizer.classes if c != NEGATIVE and commands.get(c) is None]
     if silent:
         _log(f"note: {', '.join(silent)} {'has' if len(silent) == 1 else 'have'} no command in {commands.source}: "
              "recognised, nothing sent")
     flow = _flow(args, recognizer)
-    if getattr(flow, "model_name", None) == "rgb":  # the ring, the gate's energy and the windows are flow's
+    if getattr(flow, "model_name", None) == RGB:  # the ring, the gate's energy and the windows are flow's
         raise MiburiError(f"{args.model}: an RGB-stream model scores clips (`miburi gesture eval`, fused with a flow "
                           "model's scores by `gesture fuse-scores`); live spotting reads flow")
     motion = GateConfig(energy_on=args.energy_on, energy_off=args.energy_off, hold=args.hold,

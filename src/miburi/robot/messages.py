@@ -1,13 +1,11 @@
-"""The message every sink sends and what sinks share (the Sink protocol, the JSON encoding,
-topic names): its own module so that sinks.py and the ROS sinks import it, not each other."""
+"""The message every sink sends and what sinks share (the Sink protocol, the JSON encoding):
+its own module so that sinks.py and the ROS sinks import it, not each other."""
 
 from __future__ import annotations
 
 import json
 import time
 from typing import Any, Protocol
-
-from miburi.errors import MiburiError
 
 
 class Sink(Protocol):
@@ -31,9 +29,3 @@ def command_message(decision, command: dict[str, Any] | None, *, seq: int, sourc
 
 def encode(message: dict[str, Any]) -> str:
     return json.dumps(message, separators=(",", ":"), sort_keys=False)
-
-
-def check_topic(topic: str, spec: str) -> str:
-    if not topic.startswith("/") or len(topic) < 2 or any(c.isspace() for c in topic):
-        raise MiburiError(f"sink {spec!r}: topic must look like /miburi/command")
-    return topic

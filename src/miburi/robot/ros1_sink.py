@@ -17,9 +17,10 @@ import threading
 from typing import Any, Callable
 
 from miburi.errors import MiburiError
+from miburi.ros.names import check_topic
 from miburi.ros.ros1 import RosChild, master_pid, master_uri, ros_missing
 
-from .messages import check_topic, encode
+from .messages import encode
 
 
 def _stderr(msg: str) -> None:
@@ -29,7 +30,7 @@ def _stderr(msg: str) -> None:
 class Ros1Sink:
     def __init__(self, topic: str, *, node: str = "miburi", latch: bool = False, queue_size: int = 10,
                  poll: float = 0.5, log: Callable[[str], None] | None = None, stats=None) -> None:
-        self.topic = check_topic(topic, "ros:" + topic)
+        self.topic = check_topic(topic, f"sink 'ros:{topic}'")
         self.name = f"ros:{topic}"
         missing = ros_missing()
         if missing:

@@ -9,13 +9,14 @@ from __future__ import annotations
 from typing import Any
 
 from miburi.errors import MiburiError
+from miburi.ros.names import check_topic
 
-from .messages import check_topic, encode
+from .messages import encode
 
 
 class Ros2Sink:
     def __init__(self, topic: str, *, node: str = "miburi", latch: bool = False, queue_size: int = 10) -> None:
-        self.name = f"ros2:{check_topic(topic, 'ros2:' + topic)}"
+        self.name = "ros2:" + check_topic(topic, f"sink 'ros2:{topic}'")
         try:
             import rclpy
             from rclpy.qos import DurabilityPolicy, QoSProfile

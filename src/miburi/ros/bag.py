@@ -17,6 +17,7 @@ import numpy as np
 from miburi.errors import DataError, MiburiError
 
 from .image import decode_image
+from .names import check_topic
 
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
@@ -32,8 +33,8 @@ def parse_bag_spec(spec: str, *, what: str = "source") -> tuple[Path, str | None
         path, topic = spec, None
     if not path:
         raise MiburiError(f"{what} 'bag:{spec}': expected bag:FILE or bag:FILE:/topic")
-    if topic is not None and (len(topic) < 2 or any(c.isspace() for c in topic)):
-        raise MiburiError(f"{what} 'bag:{spec}': topic {topic!r} is not a ROS topic name")
+    if topic is not None:
+        check_topic(topic, f"{what} 'bag:{spec}'")
     return Path(path), topic
 
 

@@ -6,6 +6,7 @@ Lightning's chatter off. Each trainer keeps its own module, data and export."""
 from __future__ import annotations
 
 import logging
+import sys
 import warnings
 from functools import lru_cache
 from pathlib import Path
@@ -81,8 +82,6 @@ def step_loader(dataset, *, batch: int, seed: int, start: int, stop: int, traine
                 workers: int, worker_init: Callable | None = None) -> DataLoader:
     """The loader for steps [start, stop); each rank (of `trainer`, if any) takes its share of
     every step. `collate((rank, world))` gives the batch collate function of that share."""
-    import sys
-
     rank, world = (trainer.global_rank, trainer.world_size) if trainer is not None else (0, 1)
     if batch % world:
         raise MiburiError(f"--batch {batch} must be a multiple of the device count {world}")

@@ -16,12 +16,11 @@ from pathlib import Path
 from miburi.errors import DataError, MiburiError
 from miburi.gesture.layout import (
     ANNOTATIONS,
-    CLASS_IND,
     TEST_REPS,
     ClipId,
     check_gesture,
+    listed_classes,
     read_annotations,
-    read_class_index,
     scan_videos,
     split_of,
     vocabulary,
@@ -94,8 +93,7 @@ def load_miburi(root: str | os.PathLike, split: str = "all", *, test_reps=TEST_R
         if str(clip) in seen:
             raise DataError(f"{path}: clip {clip} appears twice (also {seen[str(clip)]})")
         seen[str(clip)] = path
-    listed = read_class_index(root / CLASS_IND) if (root / CLASS_IND).is_file() else {}
-    classes = vocabulary({c.gesture for c, _ in clips}, listed=sorted(listed, key=listed.get))
+    classes = vocabulary({c.gesture for c, _ in clips}, listed=listed_classes(root))
     if held is None:
         chosen = [(c, p) for c, p in clips if split == "all" or split_of(c.rep, test_reps=test_reps) == split]
         rule = f"test = repetitions {', '.join(map(str, test_reps))}"

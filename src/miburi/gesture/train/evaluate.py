@@ -128,29 +128,34 @@ def _one_video(recognizer: Recognizer, it, label: int, warn) -> dict:
     return _scored(recognizer, it, label, probs, sec, decode)
 
 
+def confusion_metrics(classes: list[str], pairs) -> dict:
+    """accuracy, per-class accuracy, support and confusion of (true, predicted) class indices."""
+    confusion = np.zeros((len(classes), len(classes)), np.int64)
+    for label, pred in pairs:
+        confusion[label, pred] += 1
+    done, support = int(confusion.sum()), confusion.sum(axis=1)
+    return {"accuracy": float(np.trace(confusion) / done) if done else 0.0, "videos": done,
+            "per_class": {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(classes)},
+            "support": {c: int(s) for c, s in zip(classes, support)}, "classes": list(classes),
+            "confusion": confusion.tolist()}
+
+
 def _metrics(recognizer: Recognizer, dataset: GestureDataset, records: list[dict]) -> dict:
     classes = list(recognizer.classes)  # labels and predictions index the model's classes
-    n = len(classes)
-    confusion = np.zeros((n, n), np.int64)
     failed = [r for r in records if "failed" in r]
     ok = [r for r in records if "failed" not in r]
-    for r in ok:
-        confusion[r["label"], r["pred"]] += 1
+    scores = confusion_metrics(classes, [(r["label"], r["pred"]) for r in ok])
     seconds, parts, decode = [r["seconds"] for r in ok], [r["parts"] for r in ok], [r["decode"] for r in ok]
     videos = [{"clip_id": r["clip_id"], "label": classes[r["label"]], "predicted": classes[r["pred"]],
                "confidence": r["confidence"], "probs": r.get("probs"), "seconds": r["seconds"],
                **({"distance": r["distance"]} if "distance" in r else {})} for r in ok]
-    done = int(confusion.sum())
-    if not done:
+    if not scores["videos"]:
         raise MiburiError(f"{dataset.name}: no video could be decoded ({len(failed)} failed)")
-    support = confusion.sum(axis=1)
-    per_class = {c: (float(confusion[i, i] / support[i]) if support[i] else None) for i, c in enumerate(classes)}
     mean = lambda key: float(np.mean([p[key] for p in parts]))  # noqa: E731
     card = recognizer.card
     return {
-        "accuracy": float(np.trace(confusion) / done), "videos": done, "failed": [r["path"] for r in failed],
-        "per_class": per_class, "support": {c: int(s) for c, s in zip(classes, support)},
-        "classes": classes, "confusion": confusion.tolist(),
+        "accuracy": scores["accuracy"], "videos": scores["videos"], "failed": [r["path"] for r in failed],
+        **{k: scores[k] for k in ("per_class", "support", "classes", "confusion")},
         "seconds_per_video": float(np.mean(seconds)), "median_seconds_per_video": float(np.median(seconds)),
         "seconds_breakdown": {k: mean(k) for k in ("resize", "flow", "tsn")},
         "decode_seconds_per_video": float(np.mean(decode)),

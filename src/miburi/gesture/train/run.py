@@ -93,17 +93,15 @@ def _init_from(tsn: TSN, cfg: TSNTrainConfig, classes) -> bool:
     # as the shared one, the same function, and fine-tuning lets them differ
     widen = have[2] == "avg" and cfg.consensus == "order"
     same_head = have[2] == cfg.consensus and (cfg.consensus == "avg" or int(card["segments"]) == cfg.segments)
-    if have[:2] != (cfg.backbone, cfg.length) or not (same_head or widen):
-        raise MiburiError(f"{cfg.init}: --init model is a {have[0]} TSN of {have[1]}-field stacks with {have[2]} "
-                          f"consensus over {card['segments']} segments, this run trains a {cfg.backbone} TSN of "
-                          f"{cfg.length} with {cfg.consensus} consensus over {cfg.segments}")
+    same_input = have[:2] == (cfg.backbone, cfg.length) and field_channels(card["flow"]["method"]) == tsn.channels
+    if not same_input or not (transfer or same_head or widen):  # a new classifier takes any head
+        raise MiburiError(f"{cfg.init}: --init model is a {have[0]} TSN of {have[1]}-field stacks (of "
+                          f"{card['flow']['method']}) with {have[2]} consensus over {card['segments']} segments, this "
+                          f"run trains a {cfg.backbone} TSN of {cfg.length} with {cfg.consensus} consensus over "
+                          f"{cfg.segments}")
     state = load_tsn(cfg.init, card).state_dict()
-    if transfer:
-        state = {k: v for k, v in state.items() if not k.startswith("fc.")}
-        missing, unexpected = tsn.load_state_dict(state, strict=False)
-        if unexpected or any(not k.startswith("fc.") for k in missing):
-            raise MiburiError(f"{cfg.init}: --init model's backbone does not fit this TSN "
-                              f"({len(missing)} missing, {len(unexpected)} unexpected keys)")
+    if transfer:  # the same backbone (checked above): everything but the classifier
+        tsn.load_state_dict({k: v for k, v in state.items() if not k.startswith("fc.")}, strict=False)
         return True
     if widen:
         state["fc.weight"] = state["fc.weight"].repeat(cfg.segments, 1)

@@ -22,7 +22,7 @@ from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path, atomic_write_text
 
 from .model import TSN
-from .rgb import RGB, field_channels
+from .rgb import RGB, field_channels, load_input
 
 FORMAT = "miburi-tsn/2"  # /2: camera-compensated input (transforms.compensate_camera); /1 models lack it
 OLD_FORMATS = ("miburi-tsn/1",)
@@ -140,8 +140,6 @@ def load_tsn(path: str | Path, card: dict | None = None) -> TSN:
 
 def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
     """The card's flow method (or `rgb`), with the folder's own weights for a network."""
-    from .rgb import load_input as load_method
-
     d = Path(path)
     card = card or read_card(d)
     flow = card["flow"]
@@ -150,9 +148,9 @@ def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
         weights = (d / str(flow["weights"])).resolve()
         if d.resolve() not in weights.parents:  # a card names its own files, never one elsewhere on the disk
             raise MiburiError(f"{d / 'card.json'}: flow.weights {flow['weights']!r} points outside the model folder")
-        return load_method(flow["method"], weights=str(weights), pool=pool)
+        return load_input(flow["method"], weights=str(weights), pool=pool)
     check_deployable(d, card)  # never an untrained network in place of the trained one
-    return load_method(flow["method"], pool=pool)
+    return load_input(flow["method"], pool=pool)
 
 
 def check_deployable(path: str | Path, card: dict) -> None:

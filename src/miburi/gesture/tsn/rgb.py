@@ -1,7 +1,7 @@
 """TSN's RGB stream as one more input method: each frame pair's first frame as a 3-channel
-"field" (0..255), so RGB snippets flow through the same caches, sampling, recognizer and live
-ring as flow, and the late fusion of the two streams (TSN's two-stream result) is a fusion of
-two models. What differs is the input transform (transforms.py: no camera compensation, a
+"field" (0..255), so RGB snippets go through the same caches, sampling and recognizer as flow,
+and the late fusion of the two streams (TSN's two-stream result) fuses two models' saved scores
+(`gesture fuse-scores`; live spotting reads flow only). What differs is the input transform (transforms.py: no camera compensation, a
 mirror changes no sign, values centred at 127.5) and one frame per snippet (length 1)."""
 
 from __future__ import annotations
