@@ -5,6 +5,7 @@ Lightning's chatter off. Each trainer keeps its own module, data and export."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 import warnings
@@ -18,6 +19,19 @@ from torch.utils.data import DataLoader, Sampler
 
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path
+
+
+class StoredConfig:
+    """A run's config dataclass as stored in its checkpoints: JSON-plain out, and read back keeping only
+    the fields this version knows, so a checkpoint of an older or newer miburi still resumes."""
+
+    def as_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})
 
 
 def save_checkpoint(path: str | Path, payload: dict, *, fmt: str) -> None:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from miburi.errors import MiburiError
 from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve_precision  # noqa: F401
 from miburi.utils.cores import usable_cores
+from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
 FIXED_ON_RESUME = ("model", "width", "dataset", "init", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
@@ -16,7 +16,7 @@ FIXED_ON_RESUME = ("model", "width", "dataset", "init", "batch", "crop", "lr", "
 
 
 @dataclass
-class TrainConfig:
+class TrainConfig(StoredConfig):
     model: str
     dataset: str
     out: str
@@ -41,17 +41,8 @@ class TrainConfig:
     progress: bool = True
     extra: dict = field(default_factory=dict)
 
-    def as_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["crop"] = list(self.crop)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
-        known = {f.name for f in dataclasses.fields(cls)}
-        d = {k: v for k, v in d.items() if k in known}
-        d["crop"] = tuple(d.get("crop", (320, 448)))
-        return cls(**d)
+    def __post_init__(self) -> None:
+        self.crop = tuple(int(v) for v in self.crop)
 
     @property
     def out_dir(self) -> Path:

@@ -3,13 +3,13 @@ no flags; plus TSN's optimisation recipe (SGD, lr steps x0.1, gradient clipping)
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from miburi.errors import MiburiError
 from miburi.gesture.tsn.model import BACKBONES, CONSENSUS, DEFAULT_INPUT
+from miburi.utils.training import StoredConfig
 
 CACHE_PREFIX = "cache:"
 OPTIMIZERS = ("sgd", "adam")
@@ -24,7 +24,7 @@ DEFAULT_FLOW_SIZE = {"bninception": (340, 256), "small": (170, 128)}  # (W, H), 
 
 
 @dataclass
-class TSNTrainConfig:
+class TSNTrainConfig(StoredConfig):
     dataset: str
     flow: str  # a flow method name, or cache:DIR
     out: str
@@ -107,16 +107,6 @@ class TSNTrainConfig:
             return int(self.steps)
         epochs = 80.0 if self.epochs is None else float(self.epochs)
         return max(1, math.ceil(epochs * videos / self.batch))
-
-    def as_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["flow_size"] = list(self.flow_size) if self.flow_size else None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "TSNTrainConfig":
-        known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in known})
 
 
 def lr_at(base: float, step: int, total: int) -> float:
