@@ -51,3 +51,26 @@ def size_wh(*, min_side: int = 32, even: bool = False) -> Callable[[str], tuple[
 
 def devices(text: str):
     return text if text == "auto" else positive_int(text)
+
+
+def add_config_flags(p: argparse.ArgumentParser, flags) -> None:
+    """A trainer's (flag, config field, kwargs) table; every default is None, so a flag left out is
+    told apart from one given (on --resume, left out means "as the checkpoint had it")."""
+    for flag, dest, kw in flags:
+        p.add_argument(flag, dest=dest, default=None, **kw)
+
+
+def config_values(args, flags, *, needs: tuple[str, ...], command: str) -> tuple[set[str], dict]:
+    """The config fields the user gave, and the values a run's config is built from."""
+    from miburi.flow.train.config import default_workers
+
+    explicit = {dest for _, dest, _ in flags if getattr(args, dest) is not None}
+    if not args.resume:
+        missing = [f"--{d.replace('_', '-')}" for d in needs if d not in explicit]
+        if missing:
+            raise MiburiError(f"{command} needs {' and '.join(missing)} (or --resume)")
+    values = {d: getattr(args, d) for d in explicit}
+    for d in needs:
+        values.setdefault(d, "")
+    values.setdefault("workers", default_workers())
+    return explicit, values

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from miburi.cli.args import devices, positive_int
+from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
 
@@ -39,8 +39,7 @@ _TRAIN_FLAGS = [
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a flow network (FlowNet's recipe), resumable")
-    for flag, dest, kw in _TRAIN_FLAGS:
-        p.add_argument(flag, dest=dest, default=None, **kw)
+    add_config_flags(p, _TRAIN_FLAGS)
     p.add_argument("--out", required=True, help="run folder: last.ckpt, log.jsonl, model.safetensors + .json")
     p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
                    help="continue OUT/last.ckpt (or CKPT) with the same data order")
@@ -80,22 +79,11 @@ def cmd_train(args) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    explicit = {dest for _, dest, _ in _TRAIN_FLAGS if getattr(args, dest) is not None}
     if args.init and not args.resume:
-        _model_of_init(args, explicit)
-    if not args.resume:
-        missing = [f"--{d}" for d in ("model", "dataset") if d not in explicit]
-        if missing:
-            raise MiburiError(f"flow train needs {' and '.join(missing)} (or --resume)")
-    values = {d: getattr(args, d) for d in explicit}
+        _model_of_init(args)
+    explicit, values = config_values(args, _TRAIN_FLAGS, needs=("model", "dataset"), command="flow train")
     if "crop" in values:
         values["crop"] = parse_crop(values["crop"])
-    values.setdefault("model", "")
-    values.setdefault("dataset", "")
-    if "workers" not in values:
-        from miburi.flow.train.config import default_workers
-
-        values["workers"] = default_workers()
     cfg = TrainConfig(out=args.out, progress=not args.quiet, **values)
     card = train(cfg, resume=args.resume or False, explicit=explicit, stop_at=args.stop_at)
     if card:
@@ -104,7 +92,7 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _model_of_init(args, explicit: set[str]) -> None:
+def _model_of_init(args) -> None:
     """--init without --model/--width: the weights' card names them."""
     from pathlib import Path
 
@@ -114,9 +102,8 @@ def _model_of_init(args, explicit: set[str]) -> None:
         raise MiburiError(f"{args.init}: --init weights not found")
     card = read_card(args.init)
     for dest in ("model", "width"):
-        if dest not in explicit and card.get(dest) is not None:
+        if getattr(args, dest) is None and card.get(dest) is not None:
             setattr(args, dest, card[dest])
-            explicit.add(dest)
 
 
 def cmd_export(args) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from miburi.cli.args import devices, positive_int
+from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float
 from miburi.cli.gesture import SPEC_HELP
 from miburi.errors import MiburiError
@@ -66,8 +66,7 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train TSN's flow branch (resumable); exports a model folder",
                        description="Writes DIR/model.safetensors, DIR/card.json (and DIR/flow.safetensors for a "
                                    "flow network); training state goes to DIR/train/.")
-    for flag, dest, kw in _TRAIN_FLAGS:
-        p.add_argument(flag, dest=dest, default=None, **kw)
+    add_config_flags(p, _TRAIN_FLAGS)
     p.add_argument("--out", required=True, metavar="DIR", help="model folder")
     p.add_argument("--resume", action="store_true",
                    help="continue DIR/train/last.ckpt: the same data, augmentation and dropout draws, so the weights "
@@ -99,20 +98,9 @@ def register(sub) -> None:
 def cmd_train(args) -> int:
     from miburi.gesture.train import TSNTrainConfig, train
 
-    explicit = {dest for _, dest, _ in _TRAIN_FLAGS if getattr(args, dest) is not None}
-    if not args.resume:
-        missing = [f"--{d}" for d in ("dataset", "flow") if d not in explicit]
-        if missing:
-            raise MiburiError(f"gesture train needs {' and '.join(missing)} (or --resume)")
-    values = {d: getattr(args, d) for d in explicit}
+    explicit, values = config_values(args, _TRAIN_FLAGS, needs=("dataset", "flow"), command="gesture train")
     if "flow_size" in values:
         values["flow_size"] = parse_size(values["flow_size"])
-    values.setdefault("dataset", "")
-    values.setdefault("flow", "")
-    if "workers" not in values:
-        from miburi.flow.train.config import default_workers
-
-        values["workers"] = default_workers()
     cfg = TSNTrainConfig(out=args.out, progress=not args.quiet, **values)
     card = train(cfg, resume=args.resume, explicit=explicit, stop_at=args.stop_at)
     if card:
