@@ -17,8 +17,6 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # bench/table4 beside this script, also when imported
-
 from table4.catalog import DEFAULT_ROWS, LABEL, REPO
 from table4.quality import flow_quality, zero_flow_quality
 from table4.records import add_to_record, load_row, save_row

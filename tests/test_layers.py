@@ -8,7 +8,7 @@ from pathlib import Path
 
 import miburi
 
-ORDER = ["utils", "ros", "flow", "gesture", "live", "robot", "bench", "cli"]  # each may import only those before it
+ORDER = ["utils", "ros", "flow", "gesture", "live", "robot", "perf", "cli"]  # each may import only those before it
 
 
 def _imports(path: Path) -> list[str]:

@@ -1,16 +1,8 @@
 """Loading a bench/ script as a module, for the tests of its parts (not a test module)."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
-REPO = Path(__file__).resolve().parents[2]
+import importlib
 
 
 def load(name: str):
-    """bench/NAME.py as module NAME (registered: dataclasses look their module up)."""
-    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
+    """bench/NAME.py as module NAME: bench/ is on pytest's pythonpath, as a script's own folder is."""
+    return importlib.import_module(name)

@@ -4,11 +4,11 @@ import json
 
 import pytest
 
-from miburi.bench import sections as sec
-from miburi.bench.timing import measure
 from miburi.cli.main import main
 from miburi.errors import MiburiError
 from miburi.flow.precision import cpu_has_bf16
+from miburi.perf import sections as sec
+from miburi.perf.timing import measure
 
 TINY = ["bench", "--models", "flownets@0.25", "--deployed", "flownets@0.25", "--zoo", "spynet@0.25", "--sizes", "96x64",
         "--configs", "fp32:eager,bf16:eager", "--classical", "dis-ultrafast", "--train-size", "96x64",
@@ -46,7 +46,7 @@ def test_tiny_bench_writes_json_markdown_and_plot(tmp_path, capsys):
 
 
 def test_sections_select_with_dependencies_and_skip_missing_modules(monkeypatch):
-    monkeypatch.setattr(sec, "SECTION_MODULES", sec.SECTION_MODULES + ("miburi.bench.not_written_yet",))
+    monkeypatch.setattr(sec, "SECTION_MODULES", sec.SECTION_MODULES + ("miburi.perf.not_written_yet",))
     installed = sec.installed_sections()
     assert [s.key for s in installed][:3] == ["ceilings", "flow", "classical"]
     assert [s.key for s in sec.select(installed, ["flow"])] == ["ceilings", "flow"]
@@ -70,8 +70,8 @@ def test_measure_stops_slow_rows_after_min_repeats():
 
 def _section_ctx(monkeypatch, tmp_path, **overrides):
     """A quick-config Context at toy sizes, with no shipped model (an untrained TSN is timed)."""
-    from miburi.bench import recognition
-    from miburi.bench.env import environment
+    from miburi.perf import recognition
+    from miburi.perf.env import environment
 
     monkeypatch.setenv("MIBURI_MODELS", str(tmp_path / "no-models"))
     monkeypatch.setattr(recognition, "CLIP_SIZE", (160, 120))
@@ -92,7 +92,7 @@ def _positive(*values):
 
 
 def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatch, tmp_path):
-    from miburi.bench import recognition
+    from miburi.perf import recognition
 
     ctx = _section_ctx(monkeypatch, tmp_path, quick=False, models=[])
     rows = recognition.run(ctx)
@@ -112,7 +112,7 @@ def test_recognition_times_clip_to_class_per_pipeline_with_tvl1_ratio(monkeypatc
 
 
 def test_recognition_times_each_zoo_network_at_the_deployed_width_once(monkeypatch, tmp_path):
-    from miburi.bench import recognition
+    from miburi.perf import recognition
 
     ctx = _section_ctx(monkeypatch, tmp_path, quick=False, models=[("flownets", 1.0)], classical=["dis-fast"],
                        zoo=[("spynet", 0.25), ("spynet", 1.0), ("flownets", 0.25)])
@@ -126,7 +126,7 @@ def test_recognition_times_each_zoo_network_at_the_deployed_width_once(monkeypat
 
 
 def test_recognition_quick_skips_tvl1_and_says_so(monkeypatch, tmp_path):
-    from miburi.bench import recognition
+    from miburi.perf import recognition
 
     ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium", "tvl1"], models=[("flownets", 1.0)])
     methods, notes = recognition.plan(ctx.config)
@@ -143,7 +143,7 @@ def test_recognition_quick_skips_tvl1_and_says_so(monkeypatch, tmp_path):
 
 @pytest.mark.slow
 def test_live_streams_a_scene_through_miburi_run(monkeypatch, tmp_path):
-    from miburi.bench import live
+    from miburi.perf import live
 
     monkeypatch.setattr(live, "SIZE", (160, 120))
     ctx = _section_ctx(monkeypatch, tmp_path)
@@ -162,9 +162,9 @@ def test_live_streams_a_scene_through_miburi_run(monkeypatch, tmp_path):
 
 
 def test_recognition_uses_the_shipped_tsn_for_every_flow(monkeypatch, tmp_path):
-    from miburi.bench import recognition
     from miburi.gesture.tsn.model import TSN
     from miburi.gesture.tsn.modeldir import save_model_dir
+    from miburi.perf import recognition
 
     ctx = _section_ctx(monkeypatch, tmp_path, classical=["dis-medium"], quick=False, models=[])
     card = {**recognition.untrained_card("dis-medium"), "flow": {"method": "dis-medium", "size": [64, 48], "pool": 1},
@@ -215,7 +215,7 @@ def test_zoo_sizes_flag():
 
 def test_bf16_rows_become_fp32_rows_on_a_cpu_without_bf16_units(monkeypatch):
     import miburi.flow.precision as precision
-    from miburi.bench.flow_nets import _cpu_configs
+    from miburi.perf.flow_nets import _cpu_configs
 
     both = [("fp32", "eager"), ("bf16", "eager"), ("bf16", "compile")]
     monkeypatch.setattr(precision, "cpu_has_bf16", lambda: False)

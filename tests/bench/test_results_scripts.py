@@ -19,7 +19,7 @@ def flow():
 def gesture():
     """The command and its parts (bench/table4) in one namespace; `.run` and `.timing` are the
     modules to monkeypatch (a part looks its helpers up in its own module)."""
-    command = load("results_gesture")  # puts bench/ on sys.path
+    command = load("results_gesture")
     import importlib
 
     parts = {m: importlib.import_module(f"table4.{m}") for m in

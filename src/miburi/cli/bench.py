@@ -81,9 +81,9 @@ def _configs(text: str) -> list[tuple[str, str]]:
 
 
 def build_config(args):
-    from miburi.bench.sections import BenchConfig
     from miburi.cli.flow import parse_size
     from miburi.flow.classical import list_classical
+    from miburi.perf.sections import BenchConfig
 
     over: dict = {}
     widths = [float(w) for w in args.widths.split(",") if w.strip()] if args.widths else [1.0]
@@ -97,8 +97,8 @@ def build_config(args):
     if zoo != "none":
         over["zoo"] = _models(zoo, sorted({1.0, over["deployed"][1]}))
     if args.accuracy:  # the networks with a value are timed too, so each has a point on the plot
-        from miburi.bench.plot import read_accuracy
         from miburi.flow.models import list_models
+        from miburi.perf.plot import read_accuracy
 
         _, values = read_accuracy(args.accuracy)
         named = [n for key in values if key.partition("@")[0] in list_models() for n in _net(key)]
@@ -134,9 +134,9 @@ def build_config(args):
 def cmd_bench(args) -> int:
     import torch
 
-    from miburi.bench.report import markdown, write_json
-    from miburi.bench.run import run_bench
     from miburi.cli.flow import parse_size
+    from miburi.perf.report import markdown, write_json
+    from miburi.perf.run import run_bench
     from miburi.utils.atomic import atomic_write_text
 
     if args.threads is not None:

@@ -15,13 +15,13 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 SECTION_MODULES = (
-    "miburi.bench.ceilings",
-    "miburi.bench.flow_nets",
-    "miburi.bench.classical",
-    "miburi.bench.training",
-    "miburi.bench.layers",
-    "miburi.bench.recognition",  # lands with the TSN pipeline
-    "miburi.bench.live",  # lands with the live pipeline
+    "miburi.perf.ceilings",
+    "miburi.perf.flow_nets",
+    "miburi.perf.classical",
+    "miburi.perf.training",
+    "miburi.perf.layers",
+    "miburi.perf.recognition",  # lands with the TSN pipeline
+    "miburi.perf.live",  # lands with the live pipeline
 )
 
 Size = tuple[int, int]  # (W, H), as the CLI writes it
