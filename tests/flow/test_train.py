@@ -114,6 +114,13 @@ def test_resume_with_another_model_is_a_clear_error(trained, capsys):
     assert "pass --resume" in capsys.readouterr().err
 
 
+def test_weight_init_is_recorded_and_fixed_on_resume(trained, capsys):
+    out, _ = trained
+    assert json.loads((out / "model.json").read_text())["weight_init"] == "flownet"  # the default
+    assert main(["flow", "train", "--out", str(out), "--resume", "--weight-init", "torch"]) == 2
+    assert "weight_init" in capsys.readouterr().err
+
+
 def test_init_fine_tunes_from_weights_whose_card_names_the_network(trained, chairs, tmp_path, capsys):
     from miburi.flow.models import create_model
 

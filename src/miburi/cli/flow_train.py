@@ -15,6 +15,10 @@ _TRAIN_FLAGS = [
     ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
     ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
                                                           "gestures:); their card sets --model and --width")),
+    ("--weight-init", "weight_init", dict(choices=["flownet", "torch"],
+                                          help="how random weights start: flownet (default; signal-preserving, off "
+                                               "FlowNet's no-motion plateau sooner: docs/notes/plateau.md) or torch's "
+                                               "defaults (the study's networks before session 15)")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),
     ("--val-limit", "val_limit", dict(type=positive_int, help="validate on the first N pairs only")),

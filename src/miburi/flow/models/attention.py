@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
+from .init import GATE, tag
 from .layers import match_size
 
 
@@ -23,7 +24,7 @@ class Attention(nn.Module):
             nn.Conv2d(channels, c4, 3, 2, 1), act(),
             nn.Conv2d(c4, c8, 3, 2, 1), act(),
             nn.ConvTranspose2d(c8, c4, 4, 2, 1), act(),
-            nn.ConvTranspose2d(c4, channels, 4, 2, 1),
+            tag(nn.ConvTranspose2d(c4, channels, 4, 2, 1), GATE),
         )  # fmt: skip
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

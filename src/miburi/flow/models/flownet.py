@@ -14,6 +14,7 @@ import torch.nn.functional as F
 from .encoder import Encoder
 from .head_base import BaseHead
 from .head_mid import MidHead
+from .init import init_weights
 from .layers import Padder, check_pair
 from .registry import ModelInfo, register_model
 
@@ -24,7 +25,7 @@ HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid":
 class FlowNet(nn.Module):
     """Encoder + head. Input RGB in [0,1]; FlowNet's own normalisation (x - 0.5) is applied here."""
 
-    def __init__(self, *, block: str, head: str, width: float = 1.0) -> None:
+    def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet") -> None:
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
@@ -32,6 +33,7 @@ class FlowNet(nn.Module):
         self.block, self.head_kind = block, head
         self.encoder = Encoder(block=block, width=width)
         self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
+        init_weights(self, init)
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict:
         check_pair(img1, img2)
@@ -67,8 +69,8 @@ def _register(name: str, block: str, head: str) -> None:
         prefix = {"base": "", "att": "Att", "mid": "Mid", "attmid": "AttMid"}[head]
         paper_name = f"{prefix}Flow{_BLOCK_NAMES[block]}"
 
-    def build(*, width: float = 1.0) -> FlowNet:
-        return FlowNet(block=block, head=head, width=width)
+    def build(*, width: float = 1.0, init: str = "flownet") -> FlowNet:
+        return FlowNet(block=block, head=head, width=width, init=init)
 
     build.__doc__ = f"{paper_name}: {block} encoder blocks, {head} head."
     register_model(ModelInfo(name, build, paper_name, params, seconds, tags=(block, head)))

@@ -14,12 +14,13 @@ import torch.nn.functional as F
 from .correlation import Correlation
 from .flownet import DIV_FLOW
 from .head_base import BaseHead
+from .init import init_weights
 from .layers import Padder, check_pair, conv, scaled
 from .registry import ModelInfo, register_model
 
 
 class FlowNetC(nn.Module):
-    def __init__(self, *, width: float = 1.0, max_displacement: int = 20, stride: int = 2) -> None:
+    def __init__(self, *, width: float = 1.0, max_displacement: int = 20, stride: int = 2, init: str = "flownet") -> None:
         super().__init__()
         c = lambda n: scaled(n, width)  # noqa: E731
         self.conv1 = conv(3, c(64), kernel=7, stride=2)
@@ -37,6 +38,7 @@ class FlowNetC(nn.Module):
         self.conv6_1 = conv(c(1024), c(1024))
         channels = {"conv2": c(128), "conv3_1": c(256), "conv4_1": c(512), "conv5_1": c(512), "conv6_1": c(1024)}
         self.head = BaseHead(channels, width=width, attention=False, full_res=False)
+        init_weights(self, init)
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict:
         check_pair(img1, img2)

@@ -11,7 +11,7 @@ import torch
 import torch.nn as nn
 
 from .attention import Attention
-from .layers import deconv, match_size, predict_flow, scaled, upsample_flow
+from .layers import after_sigmoid, deconv, match_size, predict_flow, scaled, upsample_flow
 
 
 class RefineStage(nn.Module):
@@ -19,7 +19,7 @@ class RefineStage(nn.Module):
 
     def __init__(self, cin: int, skip: int, cout: int, *, attention: bool) -> None:
         super().__init__()
-        self.deconv = deconv(cin, cout)
+        self.deconv = after_sigmoid(deconv(cin, cout), attention)
         self.up_flow = upsample_flow()
         self.channels = skip + cout + 2
         self.attend = Attention(self.channels) if attention else nn.Identity()

@@ -12,7 +12,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from .attention import Attention
-from .layers import conv, deconv, match_size, predict_flow, scaled, upsample_flow
+from .init import RESAMPLE, tag
+from .layers import after_sigmoid, conv, deconv, match_size, predict_flow, scaled, upsample_flow
 
 
 class _Predict(nn.Module):
@@ -33,25 +34,25 @@ class MidHead(nn.Module):
         c_mid = e["conv2"] + e["conv3_1"] + e["conv4_1"] + e["conv5_1"] + e["conv6_1"]  # 2432 at width 1
         self.pr4 = _Predict(c_mid, attention=attention)
         # down: 1/16 -> 1/32 -> 1/64
-        self.down4 = nn.Conv2d(2, 2, 4, 2, 1, bias=False)
-        self.deconv4 = conv(c_mid, scaled(512, width), kernel=4, stride=2)
+        self.down4 = tag(nn.Conv2d(2, 2, 4, 2, 1, bias=False), RESAMPLE)
+        self.deconv4 = after_sigmoid(conv(c_mid, scaled(512, width), kernel=4, stride=2), attention)
         c5 = e["conv5_1"] + scaled(512, width) + 2
         self.pr5 = _Predict(c5, attention=attention)
-        self.down5 = nn.Conv2d(2, 2, 4, 2, 1, bias=False)
-        self.deconv5 = conv(c5, scaled(1024, width), kernel=4, stride=2)
+        self.down5 = tag(nn.Conv2d(2, 2, 4, 2, 1, bias=False), RESAMPLE)
+        self.deconv5 = after_sigmoid(conv(c5, scaled(1024, width), kernel=4, stride=2), attention)
         c6 = e["conv6_1"] + scaled(1024, width) + 2
         self.pr6 = _Predict(c6, attention=attention)
         # up: 1/16 -> 1/8 -> 1/4 -> 1/2 -> 1/1
-        self.up4, self.deconv3 = upsample_flow(), deconv(c_mid, scaled(256, width))
+        self.up4, self.deconv3 = upsample_flow(), after_sigmoid(deconv(c_mid, scaled(256, width)), attention)
         c3 = e["conv3_1"] + scaled(256, width) + 2
         self.pr3 = _Predict(c3, attention=attention)
-        self.up3, self.deconv2 = upsample_flow(), deconv(c3, scaled(128, width))
+        self.up3, self.deconv2 = upsample_flow(), after_sigmoid(deconv(c3, scaled(128, width)), attention)
         c2 = e["conv2"] + scaled(128, width) + 2
         self.pr2 = _Predict(c2, attention=attention)
-        self.up2, self.deconv1 = upsample_flow(), deconv(c2, scaled(64, width))
+        self.up2, self.deconv1 = upsample_flow(), after_sigmoid(deconv(c2, scaled(64, width)), attention)
         c1 = scaled(64, width) + 2
         self.pr1 = _Predict(c1, attention=attention)
-        self.up1, self.deconv0 = upsample_flow(), deconv(c1, scaled(32, width))
+        self.up1, self.deconv0 = upsample_flow(), after_sigmoid(deconv(c1, scaled(32, width)), attention)
         self.pr0 = _Predict(scaled(32, width) + 2, attention=attention)
 
     def forward(self, feats: dict[str, torch.Tensor], image: torch.Tensor) -> list[torch.Tensor]:

@@ -8,6 +8,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .init import AFTER_SIGMOID, PREDICT, RESAMPLE, tag
+
 
 def scaled(channels: int, width: float) -> int:
     """Channel count at a width multiplier, kept a multiple of 8 for fast CPU kernels."""
@@ -31,11 +33,18 @@ def deconv(cin: int, cout: int) -> nn.Sequential:
 
 
 def predict_flow(cin: int) -> nn.Conv2d:
-    return nn.Conv2d(cin, 2, 3, 1, padding=1, bias=False)
+    return tag(nn.Conv2d(cin, 2, 3, 1, padding=1, bias=False), PREDICT)
 
 
 def upsample_flow() -> nn.ConvTranspose2d:
-    return nn.ConvTranspose2d(2, 2, 4, 2, padding=1, bias=False)
+    return tag(nn.ConvTranspose2d(2, 2, 4, 2, padding=1, bias=False), RESAMPLE)
+
+
+def after_sigmoid(layer: nn.Sequential, attention: bool) -> nn.Sequential:
+    """Mark a conv block that reads a sigmoid attention's output (its init is scaled: init.py)."""
+    if attention:
+        tag(layer[0], AFTER_SIGMOID)
+    return layer
 
 
 def match_size(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:

@@ -13,6 +13,7 @@ import torch.nn.functional as F
 
 from miburi.flow.warp import backward_warp
 
+from .init import PREDICT, init_weights, tag
 from .layers import Padder, check_pair, scaled
 from .registry import ModelInfo, register_model
 
@@ -24,17 +25,19 @@ def _level(width: float) -> nn.Sequential:
     chans = [8] + [scaled(c, width) for c in (32, 64, 32, 16)] + [2]
     layers: list[nn.Module] = []
     for i, (cin, cout) in enumerate(zip(chans[:-1], chans[1:])):
-        layers.append(nn.Conv2d(cin, cout, 7, 1, 3))
-        if i < len(chans) - 2:
+        last = i == len(chans) - 2
+        layers.append(tag(nn.Conv2d(cin, cout, 7, 1, 3), PREDICT) if last else nn.Conv2d(cin, cout, 7, 1, 3))
+        if not last:
             layers.append(nn.ReLU(inplace=True))
     return nn.Sequential(*layers)
 
 
 class SpyNet(nn.Module):
-    def __init__(self, *, width: float = 1.0, levels: int = 5) -> None:
+    def __init__(self, *, width: float = 1.0, levels: int = 5, init: str = "flownet") -> None:
         super().__init__()
         self.levels = levels
         self.G = nn.ModuleList(_level(width) for _ in range(levels))
+        init_weights(self, init)
         self.register_buffer("mean", torch.tensor(_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(_STD).view(1, 3, 1, 1), persistent=False)
 

@@ -6,12 +6,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from miburi.errors import MiburiError
+from miburi.flow.models.init import INITS
 from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve_precision  # noqa: F401
 from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "dataset", "init", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+FIXED_ON_RESUME = ("model", "width", "dataset", "init", "weight_init", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -22,6 +23,7 @@ class TrainConfig(StoredConfig):
     out: str
     width: float = 1.0
     init: str | None = None  # weights to start from (fine-tuning); None: random, seeded
+    weight_init: str = "flownet"  # how random weights start (flow.models.init): flownet, or torch's defaults
     val: str | None = None
     val_limit: int | None = None
     steps: int | None = None  # None: the schedule's own length (scaled: 2000)
@@ -43,6 +45,8 @@ class TrainConfig(StoredConfig):
 
     def __post_init__(self) -> None:
         self.crop = tuple(int(v) for v in self.crop)
+        if self.weight_init not in INITS:
+            raise MiburiError(f"--weight-init must be one of {', '.join(INITS)}, got {self.weight_init!r}")
 
     @property
     def out_dir(self) -> Path:

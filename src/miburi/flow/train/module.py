@@ -55,9 +55,9 @@ class NonFiniteLoss(RuntimeError):
 
 class FlowTrainModule(L.LightningModule):
     def __init__(self, *, model: str, width: float, schedule: Schedule, augment: AugmentConfig, seed: int,
-                 weight_decay: float = 4e-4):
+                 weight_decay: float = 4e-4, weight_init: str = "flownet"):
         super().__init__()
-        self.model = create_model(model, width=width)
+        self.model = create_model(model, width=width, init=weight_init)
         guard_bf16_strided_convs(self.model)
         self.schedule, self.augment, self.seed, self.weight_decay = schedule, augment, seed, weight_decay
         self.automatic_optimization = False

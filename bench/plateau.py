@@ -1,0 +1,215 @@
+"""FlowNet's no-motion plateau, before and after the init fix (issue 19, item 1).
+
+The five study networks train on the flow study's data and schedule (bench/results_flow.py:
+Chairs-synth 256x192, crop 128x192, batch 8, Adam 3e-4, width 0.25, seed 0) with
+`--weight-init flownet`, validated every 250 steps; "before" is the flow study's own runs with
+PyTorch's default init (docs/records/flow/<net>/log.jsonl, validated every 1000 steps), or a
+rerun of them at the same 250-step resolution with --before. A network has left the plateau at
+the first validation 5 % below zero flow's EPE. Resumable (each run continues its checkpoint);
+the records go to docs/records/plateau/ and the report to docs/results.md. Usage:
+    nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--before] [--report-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+MODELS = ["flownets", "attflownext32", "flownext32", "midflownext32", "attmidflownext32"]
+BEGIN, END = "<!-- plateau:begin -->", "<!-- plateau:end -->"
+OFF = 0.95  # off the plateau: 5 % below zero flow
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", default="data/chairs_study")
+    p.add_argument("--runs", default="runs/plateau")
+    p.add_argument("--records", default="docs/records/plateau")
+    p.add_argument("--study-records", default="docs/records/flow", help="the flow study's runs: the 'before' curves")
+    p.add_argument("--results", default="docs/results.md")
+    p.add_argument("--plot", default="docs/img/plateau.png")
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
+    p.add_argument("--before", action="store_true", help="also rerun PyTorch's default init every 250 steps")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--report-only", action="store_true")
+    p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
+    return p.parse_args(argv)
+
+
+def run(a, model: str, init: str) -> None:
+    out = REPO / a.runs / f"{model}-{init}"
+    cmd = [sys.executable, "-m", "miburi", "flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet"]
+    if (out / "last.ckpt").exists():
+        cmd += ["--resume"]
+    else:
+        cmd += ["--model", model, "--width", "0.25", "--weight-init", init, "--dataset", f"chairs:{a.data}:train",
+                "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
+                "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
+    print("+", " ".join(cmd[1:]), flush=True)
+    subprocess.run(cmd, cwd=REPO, check=True, env={**os.environ, "OMP_NUM_THREADS": str(a.threads)})
+    keep = REPO / a.records / f"{model}-{init}"
+    keep.mkdir(parents=True, exist_ok=True)
+    for name in ("log.jsonl", "model.json"):
+        if (out / name).exists():
+            shutil.copyfile(out / name, keep / ("card.json" if name == "model.json" else name))
+
+
+def signal(model, img1, img2) -> dict:
+    """Spread (std) of the signal where the plateau lives: encoder in/out, each attention's output,
+    what the evaluated (finest) predictor reads, and the first flow."""
+    import torch
+
+    seen: dict[str, float] = {}
+    hooks = []
+    finest = model.head.stages[-1].predict if hasattr(model.head, "stages") else model.head.pr0.predict
+    for name, mod in model.named_modules():
+        if name in ("encoder.conv1", "encoder.conv6_1") or type(mod).__name__ == "Attention":
+            hooks.append(mod.register_forward_hook(lambda m_, i, o, k=name: seen.__setitem__(k, float(o.std()))))
+    hooks.append(finest.register_forward_hook(lambda m_, i, o: seen.__setitem__("finest_input", float(i[0].std()))))
+    with torch.no_grad():
+        out = model(img1, img2)
+    for h in hooks:
+        h.remove()
+    att = [v for k, v in seen.items() if k not in ("encoder.conv1", "encoder.conv6_1", "finest_input")]
+    return {"conv1": seen["encoder.conv1"], "conv6_1": seen["encoder.conv6_1"], "finest_input": seen["finest_input"],
+            "attention_outputs": att, "flow_std": float(out["flow"].std())}
+
+
+def diagnose(a) -> None:
+    """Signal spread at init (both inits) and in the study's trained weights, on real test pairs."""
+    import torch
+
+    from miburi.flow.data import parse_dataset_spec
+    from miburi.flow.models import create_model
+    from miburi.flow.weights import load_into, read_card
+    from miburi.utils.atomic import atomic_write_text
+
+    torch.set_num_threads(a.threads)
+    test = parse_dataset_spec(f"chairs:{a.data}:test")
+    pairs = [test[i] for i in range(4)]
+    img1, img2 = torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
+    result = {}
+    for m in a.models.split(","):
+        row = {}
+        for init in ("torch", "flownet"):
+            torch.manual_seed(0)
+            # BatchNorm in training mode: the signal the first steps learn from
+            row[f"init_{init}"] = signal(create_model(m, width=0.25, init=init).train(), img1, img2)
+        weights = REPO / "models" / "flow" / "study" / f"{m}.safetensors"
+        if weights.exists():
+            card = read_card(weights)
+            net = load_into(create_model(m, width=card["width"], init="torch"), weights).float().eval()
+            row["study_weights"] = {**signal(net, img1, img2), "steps": card.get("steps"), "init": "torch"}
+        result[m] = row
+    path = REPO / a.records / "diagnosis.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps({"date": dt.date.today().isoformat(), "machine": _machine(),
+                                        "data": f"chairs:{a.data}:test, pairs 0-3", "networks": result}, indent=1))
+    print(f"{path}: written")
+
+
+def curve(log: Path) -> dict[int, float]:
+    if not log.exists():
+        return {}
+    rows = [json.loads(x) for x in log.read_text().splitlines() if '"val_epe"' in x]
+    return {int(r["step"]): float(r["val_epe"]) for r in rows}
+
+
+def left_at(points: dict[int, float], zero: float) -> int | None:
+    return next((s for s in sorted(points) if points[s] <= OFF * zero), None)
+
+
+def report(a) -> str:
+    zero = json.loads((REPO / a.study_records / "eval" / "zero.json").read_text())["Chairs-synth test"]
+    rows, curves = [], {}
+    for m in a.models.split(","):
+        before = curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or curve(REPO / a.study_records / m / "log.jsonl")
+        resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
+        after = curve(REPO / a.records / f"{m}-flownet" / "log.jsonl")
+        curves[m] = (before, after)
+        if not after:
+            continue
+        deepest = max(after)
+        b_left, f_left = left_at(before, zero), left_at(after, zero)
+        shared = max((s for s in before if s in after), default=None)
+
+        def fmt(step, pts, every):
+            return f"{step}" if step is not None else f"not in {max(pts)}" if pts else "–"
+        rows.append(f"| {m} | {fmt(b_left, before, resolution)} (every {resolution}) | {fmt(f_left, after, 250)} | "
+                    + (f"{before[shared]:.2f} / {after[shared]:.2f} at {shared}" if shared else "–")
+                    + f" | {after[deepest]:.2f} at {deepest} |")
+    plot(a, curves, zero)
+    date = dt.date.today().isoformat()
+    return "\n".join([
+        BEGIN, "", f"Produced by `python bench/plateau.py` ({date}; {_machine()}); zero flow {zero:.2f} px, "
+        f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs.", "",
+        "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
+        "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
+        f"![plateau curves]({Path(a.plot).relative_to('docs')})", "", END])
+
+
+def plot(a, curves, zero) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, (m, (before, after)) in enumerate(curves.items()):
+        colour = f"C{i}"
+        if before:
+            ax.plot(sorted(before), [before[s] for s in sorted(before)], "--", color=colour, alpha=0.6)
+        if after:
+            ax.plot(sorted(after), [after[s] for s in sorted(after)], "-o", ms=3, color=colour, label=m)
+    ax.axhline(zero, color="k", lw=0.8)
+    ax.axhline(OFF * zero, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("step"), ax.set_ylabel("val EPE (px)"), ax.set_xlim(0, a.stop_at * 1.5)
+    ax.set_title("dashed: PyTorch init; solid: flownet init; lines: zero flow, -5 %")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    (REPO / a.plot).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(REPO / a.plot, dpi=110)
+
+
+def _machine() -> str:
+    from miburi.flow.train.export import machine_description
+
+    return machine_description()
+
+
+def write_section(path: Path, text: str) -> None:
+    from miburi.utils.atomic import atomic_write_text
+
+    old = path.read_text()
+    if BEGIN in old:
+        new = old[: old.index(BEGIN)] + text + old[old.index(END) + len(END):]
+    else:
+        new = old.rstrip() + "\n\n### The no-motion plateau (issue 19)\n\n" + text + "\n"
+    atomic_write_text(path, new)
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    if a.diagnose:
+        diagnose(a)
+        return 0
+    if not a.report_only:
+        for m in a.models.split(","):
+            run(a, m, "flownet")
+            if a.before:
+                run(a, m, "torch")
+    write_section(REPO / a.results, report(a))
+    print(f"{a.results}: plateau section written")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""How the FlowNet family starts: the cause of FlowNet's no-motion plateau, and its fix.
+
+PyTorch's default init (kaiming_uniform with a=sqrt(5): weight variance 1/(3 fan_in)) lets a
+LeakyReLU signal shrink ~2.4x per plain layer, so FlowNetS's conv6_1 features start at 1/13 of
+conv1's, and the decoder behind them is quieter still. Each sigmoid attention (eq. 1) squeezes
+its input's spread 4x more (the sigmoid's slope at 0 is 1/4), and the attention networks chain
+six of them up to the full-resolution output: there the features are nearly constant, the
+flow the loss sees barely depends on the images, and the encoder gets almost no gradient. The
+networks sit at the zero-flow solution until noise walks them off it (docs/notes/plateau.md
+has the measurements).
+
+`flownet` init keeps every layer's signal at unit scale from the start:
+- convs and transposed convs: He-normal for LeakyReLU(0.1), with a stride-s transposed conv's
+  true fan-in cin * (k/s)^2; biases zero;
+- a layer that reads a sigmoid attention's output: 4x (Glorot & Bengio's factor for sigmoid
+  units), so the attention networks' decoder carries signal like the plain one;
+- attention's last layer zero, so A(x) = 0 and y = sigmoid(x) at start ("when attention(x) is
+  0, the output features will be the same", sec. III-B);
+- flow predictors: 0.1 / sqrt(fan-in), first flows of ~2 px rather than tens of pixels.
+`torch` leaves PyTorch's defaults (what every network was trained with before session 15).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn as nn
+
+INITS = ("flownet", "torch")
+LEAKY = 0.1
+
+# Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
+PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
+
+
+def tag(module: nn.Module, role: str) -> nn.Module:
+    module.flow_role = role
+    return module
+
+
+def fan_in(conv: nn.Module) -> int:
+    kh, kw = conv.kernel_size
+    if isinstance(conv, nn.ConvTranspose2d):
+        sh, sw = conv.stride
+        return conv.in_channels // conv.groups * max(1, kh // sh) * max(1, kw // sw)
+    return conv.in_channels // conv.groups * kh * kw
+
+
+@torch.no_grad()
+def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
+    if scheme not in INITS:
+        raise ValueError(f"unknown weight init {scheme!r}; known: {', '.join(INITS)}")
+    if scheme == "torch":
+        return model
+    gain = math.sqrt(2.0 / (1.0 + LEAKY**2))
+    for conv in model.modules():
+        if not isinstance(conv, (nn.Conv2d, nn.ConvTranspose2d)):
+            continue
+        role = getattr(conv, "flow_role", None)
+        if role == RESAMPLE:
+            continue  # flow up/down-sampling keeps its own init (a flow, not features)
+        if role == GATE:
+            conv.weight.zero_()
+        elif role == PREDICT:
+            conv.weight.normal_(0.0, 0.1 / math.sqrt(fan_in(conv)))
+        else:
+            scale = 4.0 if role == AFTER_SIGMOID else 1.0
+            conv.weight.normal_(0.0, scale * gain / math.sqrt(fan_in(conv)))
+        if conv.bias is not None:
+            conv.bias.zero_()
+    return model

@@ -1,0 +1,62 @@
+"""The FlowNet init (flow/models/init.py): signal reaches the evaluated predictor from the start."""
+
+import pytest
+import torch
+import torch.nn as nn
+
+from miburi.flow.models import create_model
+from miburi.flow.models.attention import Attention
+from miburi.flow.models.init import PREDICT, RESAMPLE, fan_in, init_weights
+
+
+def finest_input_std(model, x1, x2) -> float:
+    seen = {}
+    finest = model.head.stages[-1].predict if hasattr(model.head, "stages") else model.head.pr0.predict
+    hook = finest.register_forward_hook(lambda m, i, o: seen.__setitem__("std", float(i[0].std())))
+    with torch.no_grad():
+        model(x1, x2)
+    hook.remove()
+    return seen["std"]
+
+
+@pytest.mark.parametrize("name", ["attflownext32", "attmidflownext32"])
+def test_attention_networks_carry_signal_to_the_full_resolution_predictor(name):
+    torch.manual_seed(0)
+    x1 = torch.rand(2, 3, 64, 96)
+    x2 = torch.roll(x1, 2, dims=-1)
+    torch.manual_seed(0)
+    ours = finest_input_std(create_model(name, width=0.25, init="flownet").train(), x1, x2)
+    torch.manual_seed(0)
+    default = finest_input_std(create_model(name, width=0.25, init="torch").train(), x1, x2)
+    # behind six sigmoids PyTorch's init leaves ~0.035; ours keeps the attention outputs' ~0.2
+    assert ours > 3 * default, (ours, default)
+    assert ours > 0.1
+
+
+def test_attention_starts_as_a_plain_sigmoid():
+    att = Attention(16)
+    init_weights(att)
+    x = torch.randn(1, 16, 12, 20)
+    assert torch.allclose(att(x), torch.sigmoid(x))
+
+
+def test_first_flows_are_small_and_resamplers_keep_their_init():
+    torch.manual_seed(0)
+    model = create_model("flownets", width=0.25)
+    x = torch.rand(1, 3, 64, 64)
+    with torch.no_grad():
+        flow = model(x, x)["flow"]
+    assert 0 < float(flow.std()) < 3.0  # pixels: not the tens the default init gives BN networks
+    roles = {getattr(m, "flow_role", None) for m in model.modules()}
+    assert {PREDICT, RESAMPLE} <= roles
+
+
+def test_transposed_conv_fan_in_counts_the_inputs_each_output_sees():
+    deconv = nn.ConvTranspose2d(8, 4, 4, 2, 1)
+    assert fan_in(deconv) == 8 * 2 * 2
+    assert fan_in(nn.Conv2d(8, 4, 3, groups=2)) == 4 * 9
+
+
+def test_unknown_init_is_refused():
+    with pytest.raises(ValueError, match="unknown weight init"):
+        create_model("flownets", width=0.25, init="xavier")
