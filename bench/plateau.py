@@ -153,7 +153,7 @@ def report(a) -> str:
         f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs.", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
-        f"![plateau curves]({Path(a.plot).relative_to('docs')})", "", END])
+        f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
 
 
 def plot(a, curves, zero) -> None:
