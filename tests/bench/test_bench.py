@@ -222,3 +222,14 @@ def test_bf16_rows_become_fp32_rows_on_a_cpu_without_bf16_units(monkeypatch):
     assert _cpu_configs(both) == [("fp32", "eager"), ("fp32", "compile")]
     monkeypatch.setattr(precision, "cpu_has_bf16", lambda: True)
     assert _cpu_configs(both) == both
+
+
+def test_tsn_runtime_times_every_member_and_checks_each_runtime_against_torch(tmp_path):
+    out = tmp_path / "b.json"
+    assert main(["bench", "--sections", "tsn_runtime", "--repeats", "1", "--warmup", "0", "--json", str(out),
+                 "--md", str(tmp_path / "b.md")]) == 0
+    rows = json.loads(out.read_text())["tsn_runtime"]
+    timed = [r for r in rows if "ms_per_clip" in r]
+    assert [r["backend"] for r in timed][:2] == ["torch (channels-last)", "onnxruntime"]
+    assert timed[0]["members"] == 2 and timed[0]["vs_torch"] == 1.0  # the shipped fusion's two members
+    assert max(r["max_abs_diff"] for r in timed) < 1e-3

@@ -21,6 +21,7 @@ SECTION_MODULES = (
     "miburi.perf.training",
     "miburi.perf.layers",
     "miburi.perf.recognition",  # lands with the TSN pipeline
+    "miburi.perf.tsn_runtime",
     "miburi.perf.live",  # lands with the live pipeline
 )
 
