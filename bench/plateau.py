@@ -21,6 +21,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from studylib.sections import replace_section
+
 REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "attflownext32", "flownext32", "midflownext32", "attmidflownext32"]
 BEGIN, END = "<!-- plateau:begin -->", "<!-- plateau:end -->"
@@ -185,17 +187,6 @@ def _machine() -> str:
     return machine_description()
 
 
-def write_section(path: Path, text: str) -> None:
-    from miburi.utils.atomic import atomic_write_text
-
-    old = path.read_text()
-    if BEGIN in old:
-        new = old[: old.index(BEGIN)] + text + old[old.index(END) + len(END):]
-    else:
-        new = old.rstrip() + "\n\n### The no-motion plateau (issue 19)\n\n" + text + "\n"
-    atomic_write_text(path, new)
-
-
 def main(argv=None) -> int:
     a = parse_args(argv)
     if a.diagnose:
@@ -206,7 +197,7 @@ def main(argv=None) -> int:
             run(a, m, "flownet")
             if a.before:
                 run(a, m, "torch")
-    write_section(REPO / a.results, report(a))
+    replace_section(REPO / a.results, report(a), begin=BEGIN, end=END, heading="### The no-motion plateau (issue 19)")
     print(f"{a.results}: plateau section written")
     return 0
 

@@ -16,10 +16,12 @@ import datetime as dt
 import json
 import os
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+from studylib.runner import miburi
+from studylib.sections import replace_section
 
 from miburi.flow.models import model_info
 
@@ -64,16 +66,6 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-
-
-def miburi(*args: str, log: Path | None = None) -> None:
-    cmd = [sys.executable, "-m", "miburi", *args]  # a pinned thread count reaches it as OMP_NUM_THREADS
-    print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
-    with open(log, "a") if log else open(os.devnull, "w") as fh:
-        proc = subprocess.run(cmd, cwd=REPO, stdout=fh if log else None, stderr=subprocess.STDOUT if log else None)
-    if proc.returncode:
-        tail = log.read_text().strip().splitlines()[-1:] if log and log.exists() else []
-        raise RuntimeError(f"{cmd[3:5]} failed ({proc.returncode}): {' '.join(tail)}")
 
 
 def probe(model: str, a, runs: Path) -> float | None:
@@ -355,18 +347,6 @@ def add_time(runs: Path, stage: str, seconds: float) -> dict:
     return times
 
 
-def write_section(results: Path, text: str) -> None:
-    from miburi.utils.atomic import atomic_write_text
-
-    block = f"{BEGIN}\n{text.rstrip()}\n{END}\n"
-    old = results.read_text() if results.exists() else "# Results\n\n"
-    if BEGIN in old and END in old:
-        new = old[: old.index(BEGIN)] + block + old[old.index(END) + len(END) + 1:]
-    else:
-        new = old.rstrip() + "\n\n" + block
-    atomic_write_text(results, new)
-
-
 def main(argv=None) -> int:
     a = parse_args(argv)
     t0 = time.time()
@@ -512,7 +492,7 @@ def main(argv=None) -> int:
                     f"test EPE during training (width {a.width:g}, lr {a.lr:g}, {a.steps}-step schedule)")
     plot(rows, col, docs / "img" / "flow_speed_accuracy.png",
          f"{col}: EPE vs CPU time per pair ({w}x{h}, width {a.width:g}, latest weights)")
-    write_section(docs / "results.md", "\n".join(lines))
+    replace_section(docs / "results.md", f"{BEGIN}\n{chr(10).join(lines).rstrip()}\n{END}", begin=BEGIN, end=END)
     from miburi.utils.atomic import atomic_write_text
 
     # the bench's --accuracy input (`make bench` plots each method's latency against it)

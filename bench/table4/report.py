@@ -7,6 +7,8 @@ import io
 import math
 from pathlib import Path
 
+from studylib.sections import replace_section
+
 from .catalog import BEGIN, BNI, E2E, END, LABEL, PAPER, REPO, TVL1_NOTE, label
 from .findings import findings
 from .quality import predicts_no_motion
@@ -103,10 +105,4 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float, zero: di
         md, "", "Paper findings checked at this scale:", "", *findings(rows, stuck=predicts_no_motion()), "",
         "![speed vs accuracy](img/gesture_speed_accuracy.png)", "", END])
     atomic_write_text(docs / "results_gesture.md", body + "\n")
-    results = docs / "results.md"
-    text = results.read_text() if results.exists() else "# Results\n"
-    if BEGIN in text:
-        text = text[:text.index(BEGIN)] + body + text[text.index(END) + len(END):]
-    else:
-        text = text.rstrip() + "\n\n## Gesture recognition (Table IV at CPU scale)\n\n" + body + "\n"
-    atomic_write_text(results, text)
+    replace_section(docs / "results.md", body, begin=BEGIN, end=END, heading="## Gesture recognition (Table IV at CPU scale)")

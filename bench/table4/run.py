@@ -4,11 +4,10 @@ log), and each resumes, so a killed study picks up where it stopped."""
 from __future__ import annotations
 
 import json
-import shlex
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from studylib.runner import side_by_side as miburi_side_by_side
 
 from miburi.gesture import compare
 
@@ -16,24 +15,7 @@ from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2, V2_FLAGS, reads_exact
 
 
 def miburi(*args: str, log: Path) -> None:
-    miburi_side_by_side([list(args)], log=log)
-
-
-def miburi_side_by_side(commands: list[list[str]], *, log: Path) -> None:
-    """Run `miburi` commands at once (one per core, with --threads 1) and wait for all; any
-    failure is an error. Each command is a whole stage of its own, so they share nothing but the log."""
-    log.parent.mkdir(parents=True, exist_ok=True)
-    procs = []
-    with open(log, "a") as fh:
-        for args in commands:
-            cmd = [sys.executable, "-m", "miburi", *args]
-            print("+", " ".join(shlex.quote(c) for c in cmd), flush=True)
-            procs.append((args, subprocess.Popen(cmd, cwd=REPO, stdout=fh, stderr=subprocess.STDOUT)))
-        codes = [(args, p.wait()) for args, p in procs]
-    for args, code in codes:
-        if code:
-            tail = log.read_text().strip().splitlines()[-1:]
-            raise RuntimeError(f"{' '.join(args[:2])} failed ({code}): {' '.join(tail)}")
+    miburi_side_by_side([list(args)], log=log)  # looked up here: the tests replace this module's runner
 
 
 def study_weights(net: str, a) -> Path | None:
