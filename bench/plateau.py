@@ -57,7 +57,15 @@ def run(a, model: str, init: str) -> None:
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
     print("+", " ".join(cmd[1:]), flush=True)
     subprocess.run(cmd, cwd=REPO, check=True, env={**os.environ, "OMP_NUM_THREADS": str(a.threads)})
-    keep = REPO / a.records / f"{model}-{init}"
+    keep_records(a, model, init)
+
+
+def keep_records(a, model: str, init: str) -> None:
+    """A run's log (and card, once exported) into docs/records: the report survives a machine
+    without runs/, and a paused run's curve so far is reported as far as it goes."""
+    out, keep = REPO / a.runs / f"{model}-{init}", REPO / a.records / f"{model}-{init}"
+    if not (out / "log.jsonl").exists():
+        return
     keep.mkdir(parents=True, exist_ok=True)
     for name in ("log.jsonl", "model.json"):
         if (out / name).exists():
@@ -197,6 +205,9 @@ def main(argv=None) -> int:
             run(a, m, "flownet")
             if a.before:
                 run(a, m, "torch")
+    for m in a.models.split(","):
+        for init in ("flownet", "torch"):
+            keep_records(a, m, init)
     replace_section(REPO / a.results, report(a), begin=BEGIN, end=END, heading="### The no-motion plateau (issue 19)")
     print(f"{a.results}: plateau section written")
     return 0
