@@ -1,0 +1,1 @@
+"""Table III at CPU scale: the parts of bench/results_flow.py."""
