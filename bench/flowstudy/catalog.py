@@ -11,7 +11,7 @@ MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflo
 CLASSICAL = ["tvl1", "dis-medium", "dis-fast", "farneback", "zero"]  # zero flow: the no-learning floor
 BEGIN, END = "<!-- flow-results:begin -->", "<!-- flow-results:end -->"
 # Table III of the paper (Chairs EPE), for the claims check
-PAPER_CHAIRS = {"flownets": 2.71, "flownext32": 2.58, "attflownext32": 1.94, "midflownext32": 1.74, "attmidflownext32": 1.51}
+PAPER_CHAIRS = {m: model_info(m).paper_chairs_epe for m in MODELS}
 NAMES = {m: model_info(m).paper_name for m in MODELS}
 # Table III's runtime (s, TITAN X) and parameters (M), for the paper's cost claims (Sec. IV-A):
 # attention makes the network faster and smaller, midway faster but larger, both together slower

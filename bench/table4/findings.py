@@ -68,7 +68,9 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
         out.append(f"- {text} ({paper}): here {acc[a]:.1f} vs {acc[b]:.1f} % on unseen people -> "
                    f"{verdict(by_row[a], by_row[b])}")
 
-    pair("better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast (flow EPE 2.28 vs 3.20)",
+    epes = [flow_epe(k) for k in ("dis-medium", "dis-fast")]
+    epe_text = f" (flow EPE {epes[0]:.2f} vs {epes[1]:.2f})" if None not in epes else ""
+    pair(f"better flow, better gestures: TSN/DIS-medium beats TSN/DIS-fast{epe_text}",
          "dis-medium", "dis-fast", "the paper's thesis")
     if f"dis-medium{V2}" in acc:
         pair("the recognizer that fits (K=7 x 10 fields) beats TSN's K=3 x 5 over the same DIS-medium flow",

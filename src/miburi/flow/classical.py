@@ -89,11 +89,9 @@ def _tvl1(epsilon: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     return run
 
 
-# tvl1-fast stops at a 3x looser tolerance: on the unseen gesture clips at 160x120 (`miburi flow
-# eval --size 160x120 --dataset gestures:...:all`, 1539 pairs, 2026-12-18) it takes 88 vs 338 ms
-# per pair (median) for 0.18 vs 0.17 px EPE on the person, which makes a TV-L1 study of hundreds
-# of clips fit a CPU day. Small motion only: on Chairs-synth's large moves, 4 scales/2 warps or
-# eps 0.05 gave 3.5-4.5 px EPE against the defaults' 2.79 (2026-12-17).
+# tvl1-fast stops at a 3x looser tolerance: on the gesture clips' small motion it is several times
+# faster for about the same EPE on the person, which makes a TV-L1 study of hundreds of clips fit
+# a CPU day; on large moves it is worse. The measurements: docs/results.md, Table IV's notes.
 TVL1_FAST_EPSILON = 0.03
 
 
@@ -106,8 +104,7 @@ _LOCAL = threading.local()  # per-thread solver instances: OpenCV's are not thre
 
 def _dis(preset: int, settings: dict[str, int]) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     def run(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        # a reused instance keeps its pyramid buffers: 12 ms instead of 21 ms per 320x240 pair
-        # here. One instance per frame size: on a frame too small for its patch size and scales,
+        # a reused instance keeps its pyramid buffers (nearly half the time per pair). One instance per frame size: on a frame too small for its patch size and scales,
         # calc() shrinks them for good, so an instance shared across sizes would change later
         # results. calc() is given no initial flow, so nothing else carries over between pairs.
         cache = _LOCAL.__dict__.setdefault("dis", {})

@@ -46,25 +46,25 @@ class FlowNet(nn.Module):
         return {"flow": padder.unpad(finest), "flows": flows, "padding": padder.pad}
 
 
-# Paper Table III: params and TITAN X seconds, where reported.
+# Paper Table III: params, TITAN X seconds and FlyingChairs EPE, where reported.
 _PAPER = {
-    "flownets": ("FlowNetS", 38.5e6, 0.080),
-    "flownext32": ("FlowNeXt32", 33.8e6, 0.066),
-    "flownext64": ("FlowNeXt64", 49.3e6, 0.071),
-    "flownetres": ("FlowNetRes", 52.2e6, 0.055),
-    "flownetinc": ("FlowNetInc", 25.9e6, 0.044),
-    "attflownext32": ("AttFlowNeXt32", 26.8e6, 0.060),
-    "attflownext64": ("AttFlowNeXt64", 42.3e6, 0.074),
-    "midflownext32": ("MidFlowNeXt32", 51.2e6, 0.055),
-    "midflownext64": ("MidFlowNeXt64", 66.8e6, 0.076),
-    "attmidflownext32": ("AttMidFlowNeXt32", 48.4e6, 0.074),
-    "attmidflownext64": ("AttMidFlowNeXt64", 64.0e6, 0.092),
+    "flownets": ("FlowNetS", 38.5e6, 0.080, 2.71),
+    "flownext32": ("FlowNeXt32", 33.8e6, 0.066, 2.58),
+    "flownext64": ("FlowNeXt64", 49.3e6, 0.071, 2.70),
+    "flownetres": ("FlowNetRes", 52.2e6, 0.055, 2.26),
+    "flownetinc": ("FlowNetInc", 25.9e6, 0.044, 2.27),
+    "attflownext32": ("AttFlowNeXt32", 26.8e6, 0.060, 1.94),
+    "attflownext64": ("AttFlowNeXt64", 42.3e6, 0.074, 1.62),
+    "midflownext32": ("MidFlowNeXt32", 51.2e6, 0.055, 1.74),
+    "midflownext64": ("MidFlowNeXt64", 66.8e6, 0.076, 1.48),
+    "attmidflownext32": ("AttMidFlowNeXt32", 48.4e6, 0.074, 1.51),
+    "attmidflownext64": ("AttMidFlowNeXt64", 64.0e6, 0.092, 1.60),
 }
 _BLOCK_NAMES = {"res": "NetRes", "inc": "NetInc", "next32": "NeXt32", "next64": "NeXt64"}
 
 
 def _register(name: str, block: str, head: str) -> None:
-    paper_name, params, seconds = _PAPER.get(name, (None, None, None))
+    paper_name, params, seconds, chairs = _PAPER.get(name, (None, None, None, None))
     if paper_name is None:
         prefix = {"base": "", "att": "Att", "mid": "Mid", "attmid": "AttMid"}[head]
         paper_name = f"{prefix}Flow{_BLOCK_NAMES[block]}"
@@ -73,7 +73,7 @@ def _register(name: str, block: str, head: str) -> None:
         return FlowNet(block=block, head=head, width=width, init=init)
 
     build.__doc__ = f"{paper_name}: {block} encoder blocks, {head} head."
-    register_model(ModelInfo(name, build, paper_name, params, seconds, tags=(block, head)))
+    register_model(ModelInfo(name, build, paper_name, params, seconds, chairs, tags=(block, head)))
 
 
 _register("flownets", "s", "base")

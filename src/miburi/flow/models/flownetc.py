@@ -56,4 +56,4 @@ class FlowNetC(nn.Module):
         return {"flow": padder.unpad(full), "flows": flows, "padding": padder.pad}
 
 
-register_model(ModelInfo("flownetc", FlowNetC, "FlowNetC", 39e6, 0.150, tags=("related",)))
+register_model(ModelInfo("flownetc", FlowNetC, "FlowNetC", 39e6, 0.150, 2.19, tags=("related",)))

@@ -17,6 +17,7 @@ class ModelInfo:
     paper_name: str
     paper_params: float | None = None  # Table III of the paper, in parameters
     paper_seconds: float | None = None  # Table III runtime on a TITAN X
+    paper_chairs_epe: float | None = None  # Table III, FlyingChairs EPE
     tags: tuple[str, ...] = field(default_factory=tuple)
 
 

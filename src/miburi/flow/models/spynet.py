@@ -61,4 +61,4 @@ class SpyNet(nn.Module):
         return {"flow": padder.unpad(flow), "flows": flows[::-1], "padding": padder.pad}
 
 
-register_model(ModelInfo("spynet", SpyNet, "SpyNet", 1.2e6, 0.069, tags=("related",)))
+register_model(ModelInfo("spynet", SpyNet, "SpyNet", 1.2e6, 0.069, 2.63, tags=("related",)))
