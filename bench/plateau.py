@@ -16,11 +16,11 @@ import argparse
 import datetime as dt
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+from studylib.records import keep_run
 from studylib.sections import replace_section
 
 REPO = Path(__file__).resolve().parents[1]
@@ -61,15 +61,8 @@ def run(a, model: str, init: str) -> None:
 
 
 def keep_records(a, model: str, init: str) -> None:
-    """A run's log (and card, once exported) into docs/records: the report survives a machine
-    without runs/, and a paused run's curve so far is reported as far as it goes."""
-    out, keep = REPO / a.runs / f"{model}-{init}", REPO / a.records / f"{model}-{init}"
-    if not (out / "log.jsonl").exists():
-        return
-    keep.mkdir(parents=True, exist_ok=True)
-    for name in ("log.jsonl", "model.json"):
-        if (out / name).exists():
-            shutil.copyfile(out / name, keep / ("card.json" if name == "model.json" else name))
+    """A run's log (and card) into docs/records: a paused run's curve is reported as far as it goes."""
+    keep_run(REPO / a.runs / f"{model}-{init}", REPO / a.records / f"{model}-{init}")
 
 
 def signal(model, img1, img2) -> dict:

@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 
+from studylib.records import keep_run, write_record
 from studylib.runner import miburi
 
 
@@ -37,7 +38,6 @@ def evaluate_cached(spec: str, a, records: Path, runtime_hw) -> dict | None:
     from miburi.flow.report import build_report
     from miburi.flow.train.export import machine_description
     from miburi.flow.weights import read_card
-    from miburi.utils.atomic import atomic_write_text
 
     key = spec.split("@")[0]
     cache = records / "eval" / f"{key}.json"
@@ -54,7 +54,7 @@ def evaluate_cached(spec: str, a, records: Path, runtime_hw) -> dict | None:
     row = rep["rows"][0]
     row.update(_stamp=stamp, _machine=rep["machine"], _load=os.getloadavg()[0], _threads=rep["runtime"]["threads"],
                _date=dt.date.today().isoformat())
-    atomic_write_text(cache, json.dumps(row, indent=1) + "\n")
+    write_record(cache, row)
     return row
 
 
@@ -81,20 +81,9 @@ def keep_weights(runs: Path, keep: Path, models: list[str]) -> list[Path]:
 
 
 def sync_records(runs: Path, records: Path, models: list[str]) -> None:
-    """Copy each run's log and card into the records when the run is at least as far as they are."""
-    import shutil
-
-    def last_step(log: Path) -> int:
-        lines = log.read_text().splitlines() if log.exists() else []
-        return int(json.loads(lines[-1])["step"]) if lines else -1
-
+    """Each run's log and card into the records when the run is at least as far as they are."""
     for m in models:
-        log, card = runs / m / "log.jsonl", runs / m / "model.json"
-        if log.exists() and last_step(log) >= last_step(records / m / "log.jsonl"):
-            (records / m).mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(log, records / m / "log.jsonl")
-            if card.exists():
-                shutil.copyfile(card, records / m / "card.json")
+        keep_run(runs / m, records / m)
 
 
 def curves(runs: Path, models: list[str]) -> dict[str, dict[int, float]]:

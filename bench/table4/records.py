@@ -7,6 +7,8 @@ import json
 import os
 from pathlib import Path
 
+from studylib.records import write_record
+
 
 def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> dict | None:
     """A finished row: its tracked record first, then this machine's cache (older runs wrote only there)."""
@@ -23,9 +25,7 @@ def load_row(row: str, records: Path, runs: Path, *, use_cache: bool = True) -> 
 
 def add_to_record(result: dict, records: Path) -> None:
     """A later measurement of a finished row (its flow EPE): the row keeps its own date and machine."""
-    from miburi.utils.atomic import atomic_write_text
-
-    atomic_write_text(records / f"{result['row']}.json", json.dumps(result, indent=1) + "\n")
+    write_record(records / f"{result['row']}.json", result)
 
 
 def save_row(result: dict, a, records: Path) -> dict:
