@@ -7,7 +7,7 @@ PyTorch's default init (docs/records/flow/<net>/log.jsonl, validated every 1000 
 rerun of them at the same 250-step resolution with --before. A network has left the plateau at
 the first validation 5 % below zero flow's EPE. Resumable (each run continues its checkpoint);
 the records go to docs/records/plateau/ and the report to docs/results.md. Usage:
-    nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--before] [--report-only]
+    nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--mean-loss] [--before] [--report-only]
 """
 
 from __future__ import annotations
@@ -40,19 +40,26 @@ def parse_args(argv=None):
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
     p.add_argument("--before", action="store_true", help="also rerun PyTorch's default init every 250 steps")
+    p.add_argument("--mean-loss", action="store_true",
+                   help="also the flownet init with --loss-reduction mean (every scale by its weight: coarse first)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
     return p.parse_args(argv)
 
 
+VARIANTS = {"flownet": [], "flownet-mean": ["--loss-reduction", "mean"]}  # run tag -> extra flags (init first)
+
+
 def run(a, model: str, init: str) -> None:
+    """One run; `init` is a run tag: the init, optionally with a recipe variant (VARIANTS)."""
     out = REPO / a.runs / f"{model}-{init}"
     cmd = [sys.executable, "-m", "miburi", "flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet"]
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", "0.25", "--weight-init", init, "--dataset", f"chairs:{a.data}:train",
+        cmd += ["--model", model, "--width", "0.25", "--weight-init", init.split("-")[0], *VARIANTS.get(init, []),
+                "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
     print("+", " ".join(cmd[1:]), flush=True)
@@ -130,30 +137,34 @@ def left_at(points: dict[int, float], zero: float) -> int | None:
     return next((s for s in sorted(points) if points[s] <= OFF * zero), None)
 
 
+def _left(step, points) -> str:
+    return f"{step}" if step is not None else f"not in {max(points)}" if points else "–"
+
+
 def report(a) -> str:
     zero = json.loads((REPO / a.study_records / "eval" / "zero.json").read_text())["Chairs-synth test"]
     rows, curves = [], {}
     for m in a.models.split(","):
         before = curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
-        after = curve(REPO / a.records / f"{m}-flownet" / "log.jsonl")
-        curves[m] = (before, after)
-        if not after:
-            continue
-        deepest = max(after)
-        b_left, f_left = left_at(before, zero), left_at(after, zero)
-        shared = max((s for s in before if s in after), default=None)
-
-        def fmt(step, pts, every):
-            return f"{step}" if step is not None else f"not in {max(pts)}" if pts else "–"
-        rows.append(f"| {m} | {fmt(b_left, before, resolution)} (every {resolution}) | {fmt(f_left, after, 250)} | "
-                    + (f"{before[shared]:.2f} / {after[shared]:.2f} at {shared}" if shared else "–")
-                    + f" | {after[deepest]:.2f} at {deepest} |")
+        for tag, what in (("flownet", ""), ("flownet-mean", " (mean loss)")):
+            after = curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
+            if tag == "flownet":
+                curves[m] = (before, after)
+            if not after:
+                continue
+            deepest = max(after)
+            b_left, f_left = left_at(before, zero), left_at(after, zero)
+            shared = max((s for s in before if s in after), default=None)
+            rows.append(f"| {m}{what} | {_left(b_left, before)} (every {resolution}) | {_left(f_left, after)} | "
+                        + (f"{before[shared]:.2f} / {after[shared]:.2f} at {shared}" if shared else "–")
+                        + f" | {after[deepest]:.2f} at {deepest} |")
     plot(a, curves, zero)
     date = dt.date.today().isoformat()
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/plateau.py` ({date}; {_machine()}); zero flow {zero:.2f} px, "
-        f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs.", "",
+        f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs "
+        "(rows marked mean loss: also `--loss-reduction mean`).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
@@ -196,10 +207,12 @@ def main(argv=None) -> int:
     if not a.report_only:
         for m in a.models.split(","):
             run(a, m, "flownet")
+            if a.mean_loss:
+                run(a, m, "flownet-mean")
             if a.before:
                 run(a, m, "torch")
     for m in a.models.split(","):
-        for init in ("flownet", "torch"):
+        for init in (*VARIANTS, "torch"):
             keep_records(a, m, init)
     replace_section(REPO / a.results, report(a), begin=BEGIN, end=END, heading="### The no-motion plateau (issue 19)")
     print(f"{a.results}: plateau section written")

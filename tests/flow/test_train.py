@@ -121,6 +121,15 @@ def test_weight_init_is_recorded_and_fixed_on_resume(trained, capsys):
     assert "weight_init" in capsys.readouterr().err
 
 
+def test_loss_reduction_mean_trains_and_is_recorded(chairs, tmp_path):
+    out = tmp_path / "mean"
+    assert main(["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
+                 "--steps", "2", "--batch", "2", "--crop", "64x96", "--augment", "none", "--workers", "0",
+                 "--loss-reduction", "mean", "--quiet", "--out", str(out)]) == 0
+    card = json.loads((out / "model.json").read_text())
+    assert card["loss_reduction"] == "mean" and card["steps"] == 2
+
+
 def test_init_fine_tunes_from_weights_whose_card_names_the_network(trained, chairs, tmp_path, capsys):
     from miburi.flow.models import create_model
 

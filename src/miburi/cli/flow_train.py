@@ -29,6 +29,9 @@ _TRAIN_FLAGS = [
     ("--weight-decay", "weight_decay", dict(type=float, help="L2 on conv weights (default 4e-4, as FlowNet)")),
     ("--schedule", "schedule", dict(choices=["short", "long", "scaled"],
                                     help="S_short, S_long, or S_short's halvings scaled into --steps (default)")),
+    ("--loss-reduction", "loss_reduction", dict(choices=["sum", "mean"],
+                                                help="per scale, EPE summed over pixels (default, Caffe FlowNet's: the "
+                                                     "finest scale weighs most) or averaged (every scale by its weight)")),
     ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),
     ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
                                       help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),

@@ -12,7 +12,7 @@ from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "dataset", "init", "weight_init", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+FIXED_ON_RESUME = ("model", "width", "dataset", "init", "weight_init", "loss_reduction", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -31,6 +31,7 @@ class TrainConfig(StoredConfig):
     crop: tuple[int, int] = (320, 448)  # H, W
     lr: float = 1e-4
     weight_decay: float = 4e-4
+    loss_reduction: str = "sum"  # per scale: EPE summed over pixels (Caffe FlowNet's) or averaged (flow.losses)
     schedule: str = "scaled"
     augment: str = "flownet"
     precision: str = "auto"
@@ -45,6 +46,8 @@ class TrainConfig(StoredConfig):
 
     def __post_init__(self) -> None:
         self.crop = tuple(int(v) for v in self.crop)
+        if self.loss_reduction not in ("sum", "mean"):
+            raise MiburiError(f"--loss-reduction must be sum or mean, got {self.loss_reduction!r}")
         if self.weight_init not in INITS:
             raise MiburiError(f"--weight-init must be one of {', '.join(INITS)}, got {self.weight_init!r}")
 

@@ -55,11 +55,12 @@ class NonFiniteLoss(RuntimeError):
 
 class FlowTrainModule(L.LightningModule):
     def __init__(self, *, model: str, width: float, schedule: Schedule, augment: AugmentConfig, seed: int,
-                 weight_decay: float = 4e-4, weight_init: str = "flownet"):
+                 weight_decay: float = 4e-4, weight_init: str = "flownet", loss_reduction: str = "sum"):
         super().__init__()
         self.model = create_model(model, width=width, init=weight_init)
         guard_bf16_strided_convs(self.model)
         self.schedule, self.augment, self.seed, self.weight_decay = schedule, augment, seed, weight_decay
+        self.loss_reduction = loss_reduction
         self.automatic_optimization = False
         self.next_step = 0  # the step the next batch trains (= steps done)
         self.in_step = False
@@ -96,7 +97,7 @@ class FlowTrainModule(L.LightningModule):
         img1, img2 = photometric(batch["img1"], batch["img2"], generator=step_generator(self.seed, step, 2), cfg=self.augment,
                                  share=share)
         out = self.model(img1, img2)
-        loss, logs = multiscale_loss(out, batch["flow"], batch["valid"])
+        loss, logs = multiscale_loss(out, batch["flow"], batch["valid"], reduction=self.loss_reduction)
         value = float(loss.detach())
         if not math.isfinite(value):
             raise NonFiniteLoss(step, value)
