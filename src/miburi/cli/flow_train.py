@@ -17,7 +17,7 @@ _TRAIN_FLAGS = [
                                                           "gestures:); their card sets --model and --width")),
     ("--weight-init", "weight_init", dict(choices=["flownet", "torch"],
                                           help="how random weights start: flownet (default; signal-preserving, off "
-                                               "FlowNet's no-motion plateau sooner: docs/notes/plateau.md) or torch's "
+                                               "FlowNet's no-motion plateau sooner: docs/results.md) or torch's "
                                                "defaults (the study's networks before session 15)")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),

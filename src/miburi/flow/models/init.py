@@ -6,8 +6,8 @@ conv1's, and the decoder behind them is quieter still. Each sigmoid attention (e
 its input's spread 4x more (the sigmoid's slope at 0 is 1/4), and the attention networks chain
 six of them up to the full-resolution output: there the features are nearly constant, the
 flow the loss sees barely depends on the images, and the encoder gets almost no gradient. The
-networks sit at the zero-flow solution until noise walks them off it (docs/notes/plateau.md
-has the measurements).
+networks sit at the zero-flow solution until noise walks them off it (the measurements:
+docs/results.md, "The no-motion plateau", from `bench/plateau.py`).
 
 `flownet` init keeps every layer's signal at unit scale from the start:
 - convs and transposed convs: He-normal for LeakyReLU(0.1), with a stride-s transposed conv's
