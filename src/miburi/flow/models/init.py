@@ -1,12 +1,12 @@
 """How the FlowNet family starts: the cause of FlowNet's no-motion plateau, and its fix.
 
 PyTorch's default init (kaiming_uniform with a=sqrt(5): weight variance 1/(3 fan_in)) lets a
-LeakyReLU signal shrink ~2.4x per plain layer, so FlowNetS's conv6_1 features start at 1/13 of
-conv1's, and the decoder behind them is quieter still. Each sigmoid attention (eq. 1) squeezes
-its input's spread 4x more (the sigmoid's slope at 0 is 1/4), and the attention networks chain
-six of them up to the full-resolution output: there the features are nearly constant, the
-flow the loss sees barely depends on the images, and the encoder gets almost no gradient. The
-networks sit at the zero-flow solution until noise walks them off it (the measurements:
+LeakyReLU signal shrink layer by layer, so FlowNetS's deepest features start an order of
+magnitude below conv1's, and the decoder behind them is quieter still. Each sigmoid attention
+(eq. 1) squeezes its input's spread up to 4x more (the sigmoid's slope at 0 is 1/4), and the
+attention networks chain six of them up to the full-resolution output: there the features are
+nearly constant, the flow the loss sees barely depends on the images, and the encoder gets
+almost no gradient, so the networks stay at the zero-flow solution (the measurements:
 docs/results.md, "The no-motion plateau", from `bench/plateau.py`).
 
 `flownet` init keeps every layer's signal at unit scale from the start:
