@@ -1,7 +1,7 @@
 #!/bin/bash
 # issue 23 lever: the shipped members fine-tuned on dis-medium-s4 flow (40 epochs, lr 3e-4, the member-1 recipe)
 set -e
-cd /work/main
+cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 for m in 0 1; do
   out=runs/lever/s4ft-m$m

@@ -1,7 +1,7 @@
 #!/bin/bash
 # issue 23 lever: the shipped fusion with both members fine-tuned on dis-medium-s4 flow, on the unseen people
 set -e
-cd /work/main
+cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 F=runs/lever/fusion-s4ft
 rm -rf $F; mkdir -p $F/members
@@ -18,5 +18,5 @@ for n in 25 10 7; do
     --flow-cache data/cache_v2/dis-medium-s4-320p2_seed1 --snippets $n --json runs/lever/s4ft_s$n.json --quiet
 done
 for n in 25 10 7; do
-  echo "== s4ft at $n snippets vs shipped at 25"; .venv/bin/miburi gesture compare runs/lever/d320_s25.json runs/lever/s4ft_s$n.json || true
+  echo "== s4ft at $n snippets vs shipped at 25"; .venv/bin/miburi gesture compare docs/records/recognizer/rgb-k7/shipped_unseen.json runs/lever/s4ft_s$n.json || true
 done
