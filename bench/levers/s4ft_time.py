@@ -1,0 +1,49 @@
+"""Seconds per 640x480 4 s clip of the shipped model (25 snippets) and of the s4-fine-tuned fusion
+(runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets, timed alternately in one run
+on the bench's clip (2 torch threads, as `miburi bench`). Usage:
+    .venv/bin/python bench/levers/s4ft_time.py [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--out", default="docs/records/recognizer/s4ft/timing.json")
+    a = p.parse_args(argv)
+    from miburi.flow.train.export import machine_description
+    from miburi.gesture.tsn.opening import open_recognizer
+    from miburi.perf.recognition import bench_clip
+    from miburi.utils.atomic import atomic_write_text
+
+    clip = bench_clip()
+    setups = {"shipped, dis-medium, 25 snippets": open_recognizer(REPO / "models" / "gesture"),
+              "s4ft, dis-medium-s4, 25 snippets": open_recognizer(REPO / "runs" / "lever" / "fusion-s4ft"),
+              "s4ft, dis-medium-s4, 10 snippets": open_recognizer(REPO / "runs" / "lever" / "fusion-s4ft", snippets=10)}
+    times = {k: [] for k in setups}
+    for rec in setups.values():
+        rec.predict(clip)  # warm-up
+    for _ in range(a.repeats):
+        for k, rec in setups.items():
+            rec.predict(clip)
+            times[k].append(rec.last_timing)
+    out = {"clip": f"{clip.shape[2]}x{clip.shape[1]}, {clip.shape[0]} frames", "machine": machine_description(),
+           "repeats": a.repeats, "setups": {k: {f: round(statistics.median(t[f] for t in v), 4)
+                                                for f in ("total", "resize", "flow", "tsn")} for k, v in times.items()}}
+    atomic_write_text(REPO / a.out, json.dumps(out, indent=1) + "\n")
+    for k, v in out["setups"].items():
+        print(f"{k}: {v['total']:.3f} s (flow {v['flow']:.3f}, TSN {v['tsn']:.3f}, resize {v['resize']:.3f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
