@@ -16,11 +16,11 @@ import argparse
 import datetime as dt
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
-from studylib.records import keep_run
+from studylib.records import keep_run, val_curve
+from studylib.runner import miburi
 from studylib.sections import replace_section
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,7 +54,7 @@ VARIANTS = {"flownet": [], "flownet-mean": ["--loss-reduction", "mean"]}  # run 
 def run(a, model: str, init: str) -> None:
     """One run; `init` is a run tag: the init, optionally with a recipe variant (VARIANTS)."""
     out = REPO / a.runs / f"{model}-{init}"
-    cmd = [sys.executable, "-m", "miburi", "flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet"]
+    cmd = ["flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet"]
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
@@ -62,8 +62,7 @@ def run(a, model: str, init: str) -> None:
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
-    print("+", " ".join(cmd[1:]), flush=True)
-    subprocess.run(cmd, cwd=REPO, check=True, env={**os.environ, "OMP_NUM_THREADS": str(a.threads)})
+    miburi(*cmd)
     keep_records(a, model, init)
 
 
@@ -126,13 +125,6 @@ def diagnose(a) -> None:
     print(f"{path}: written")
 
 
-def curve(log: Path) -> dict[int, float]:
-    if not log.exists():
-        return {}
-    rows = [json.loads(x) for x in log.read_text().splitlines() if '"val_epe"' in x]
-    return {int(r["step"]): float(r["val_epe"]) for r in rows}
-
-
 def left_at(points: dict[int, float], zero: float) -> int | None:
     return next((s for s in sorted(points) if points[s] <= OFF * zero), None)
 
@@ -145,10 +137,10 @@ def report(a) -> str:
     zero = json.loads((REPO / a.study_records / "eval" / "zero.json").read_text())["Chairs-synth test"]
     rows, curves = [], {}
     for m in a.models.split(","):
-        before = curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or curve(REPO / a.study_records / m / "log.jsonl")
+        before = val_curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or val_curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
         for tag, what in (("flownet", ""), ("flownet-mean", " (mean loss)")):
-            after = curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
+            after = val_curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
             if tag == "flownet":
                 curves[m] = (before, after)
             if not after:
@@ -205,6 +197,7 @@ def main(argv=None) -> int:
         diagnose(a)
         return 0
     if not a.report_only:
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)  # every miburi stage inherits it
         for m in a.models.split(","):
             run(a, m, "flownet")
             if a.mean_loss:

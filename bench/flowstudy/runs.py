@@ -7,7 +7,7 @@ import json
 import os
 from pathlib import Path
 
-from studylib.records import keep_run, write_record
+from studylib.records import keep_run, val_curve, write_record
 from studylib.runner import miburi
 
 
@@ -88,13 +88,7 @@ def sync_records(runs: Path, records: Path, models: list[str]) -> None:
 
 def curves(runs: Path, models: list[str]) -> dict[str, dict[int, float]]:
     """Validation EPE by step of each run (the whole test split, logged during training)."""
-    out = {}
-    for m in models:
-        log = runs / m / "log.jsonl"
-        if log.exists():
-            rows = [json.loads(x) for x in log.read_text().splitlines() if '"val_epe"' in x]
-            out[m] = {int(r["step"]): float(r["val_epe"]) for r in rows}
-    return out
+    return {m: val_curve(runs / m / "log.jsonl") for m in models if (runs / m / "log.jsonl").exists()}
 
 
 def run_clock(runs: Path, models: list[str]) -> dict[str, tuple[float, int]]:

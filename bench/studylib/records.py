@@ -12,6 +12,14 @@ def last_step(log: Path) -> int:
     return int(json.loads(lines[-1])["step"]) if lines else -1
 
 
+def val_curve(log: Path) -> dict[int, float]:
+    """Validation EPE by step from a training run's log.jsonl (empty when there is no log)."""
+    if not log.exists():
+        return {}
+    rows = [json.loads(x) for x in log.read_text().splitlines() if '"val_epe"' in x]
+    return {int(r["step"]): float(r["val_epe"]) for r in rows}
+
+
 def keep_run(run: Path, record: Path) -> bool:
     """Copy a training run's log (and card, once exported) into its record when the run is at least
     as far as the record: a run resumed elsewhere never overwrites a deeper record."""
