@@ -1,7 +1,8 @@
 """Seconds per 640x480 4 s clip of the shipped model (25 snippets) and of the s4-fine-tuned fusion
-(runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets, timed alternately in one run
-on the bench's clip (2 torch threads, as `miburi bench`). Usage:
-    .venv/bin/python bench/levers/s4ft_time.py [--repeats 5]
+(runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets, each with flow over the whole
+frame and over the columns the centre crop reads (the recognizer's default since session 16),
+timed alternately in one run on the bench's clip (2 torch threads, as `miburi bench`). Usage:
+    .venv/bin/python bench/levers/s4ft_time.py [--repeats 5] [--out docs/records/recognizer/s4ft/timing_columns.json]
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ REPO = Path(__file__).resolve().parents[2]
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--out", default="docs/records/recognizer/s4ft/timing.json")
+    p.add_argument("--out", default="docs/records/recognizer/s4ft/timing_columns.json")
     a = p.parse_args(argv)
     from miburi.flow.train.export import machine_description
     from miburi.gesture.tsn.opening import open_recognizer
@@ -26,9 +27,12 @@ def main(argv=None) -> int:
     from miburi.utils.atomic import atomic_write_text
 
     clip = bench_clip()
-    setups = {"shipped, dis-medium, 25 snippets": open_recognizer(REPO / "models" / "gesture"),
-              "s4ft, dis-medium-s4, 25 snippets": open_recognizer(REPO / "runs" / "lever" / "fusion-s4ft"),
-              "s4ft, dis-medium-s4, 10 snippets": open_recognizer(REPO / "runs" / "lever" / "fusion-s4ft", snippets=10)}
+    shipped, s4ft = REPO / "models" / "gesture", REPO / "runs" / "lever" / "fusion-s4ft"
+    setups = {}
+    for where, kw in (("whole frame", {"flow_margin": None}), ("crop columns", {})):
+        setups[f"shipped, dis-medium, 25 snippets, {where}"] = open_recognizer(shipped, snippets=25, **kw)
+        setups[f"s4ft, dis-medium-s4, 25 snippets, {where}"] = open_recognizer(s4ft, snippets=25, **kw)
+        setups[f"s4ft, dis-medium-s4, 10 snippets, {where}"] = open_recognizer(s4ft, snippets=10, **kw)
     times = {k: [] for k in setups}
     for rec in setups.values():
         rec.predict(clip)  # warm-up

@@ -240,6 +240,26 @@ def test_recognizer_predicts_from_frames(videos, tmp_path):
     assert rec.label(probs) in ("down", "up") and rec.last_timing["flow"] > 0
 
 
+def test_a_centre_crop_recognizer_computes_only_the_columns_it_reads(videos, tmp_path):
+    from miburi.gesture.data.video import read_video
+    from miburi.gesture.tsn.opening import open_recognizer
+
+    out = tmp_path / "band"
+    train(TSNTrainConfig(dataset=f"folder:{videos / 'train'}", flow="farneback", flow_size=(2 * W, 2 * H), flow_pool=2,
+                         out=str(out), backbone="small", input_size=32, batch=2, steps=1, progress=False))
+    frames = read_video(videos / "train" / "up" / "v0.mp4", size=(2 * W, 2 * H))
+    rec, whole = open_recognizer(out, snippets=3, flow_margin=0), open_recognizer(out, snippets=3, flow_margin=None)
+    c0, c1 = rec.flow_columns()
+    assert 0 < c0 < c1 < 2 * W and c0 % 2 == 0 and c1 % 2 == 0  # pooled by 2: whole pooled pixels
+    stacks, _ = rec.frame_stacks(frames)
+    assert stacks.shape == whole.frame_stacks(frames)[0].shape
+    assert torch.isnan(stacks[..., :c0 // 2]).all() and torch.isnan(stacks[..., c1 // 2:]).all()
+    assert torch.isfinite(stacks[..., c0 // 2:c1 // 2]).all()
+    probs, _ = rec.predict(frames)
+    assert np.isfinite(probs).all() and abs(float(probs.sum()) - 1) < 1e-4
+    assert open_recognizer(out, snippets=3, crops=10).flow_columns() is None  # corner crops read the sides
+
+
 class _Killed(Exception):
     pass
 

@@ -85,7 +85,11 @@ def register(sub) -> None:
                    help="read the flow from this cache (`gesture extract-flow` with the model's method, size and "
                         "pool) instead of computing it: fast, and the only way for a model trained on exact flow")
     p.add_argument("--crops", type=int, choices=[1, 10], default=1, help="1 centre crop or TSN's 10 crops")
-    p.add_argument("--snippets", type=positive_int, default=25, help="snippets per video (default 25, TSN's)")
+    p.add_argument("--snippets", type=positive_int, help="snippets per video (default: the model card's; TSN's 25)")
+    p.add_argument("--whole-frame-flow", action="store_true",
+                   help="compute flow over the whole frame; by default a centre crop's model computes only the "
+                        "columns the crop reads, 16 px wider each side (a quarter less flow; labels changed on 3 of 198 "
+                        "borderline clips in our check, docs/performance.md)")
     p.add_argument("--limit", type=positive_int, help="only the first N videos")
     p.add_argument("--every", type=positive_int, metavar="K",
                    help="every K-th video (a spread subset: every class and person; before --limit)")
@@ -148,7 +152,8 @@ def cmd_eval(args) -> int:
             raise MiburiError("no --checkpoint and no shipped model (models/gesture)")
     _check_outputs(args)  # before minutes of evaluation, not after them
     rec = open_recognizer(args.checkpoint, crops=args.crops, snippets=args.snippets, device=args.device,
-                              precision=args.precision, with_flow=args.flow_cache is None)
+                          precision=args.precision, with_flow=args.flow_cache is None,
+                          **({"flow_margin": None} if args.whole_frame_flow else {}))
     dataset = parse_gesture_spec(args.dataset).every(args.every).head(args.limit)
     journal = open_journal(args.json, rec, dataset, args.checkpoint, cache=args.flow_cache) if args.json else None
     if journal is not None and journal.done:

@@ -141,4 +141,7 @@ class FusedRecognizer(ClipScorer):
         return scores, np.concatenate([f for _, f in parts])
 
     def frame_stacks(self, frames: np.ndarray) -> tuple[torch.Tensor, dict[str, float]]:
-        return self.members[0].frame_stacks(frames)  # the flow, once, by the first member
+        spans = [m.flow_columns() for m in self.members]  # the flow, once, by the first member, where any member reads
+        whole = (0, self.members[0].flow_size[0])
+        columns = whole if None in spans else (min(c0 for c0, _ in spans), max(c1 for _, c1 in spans))
+        return self.members[0].frame_stacks(frames, columns=columns)

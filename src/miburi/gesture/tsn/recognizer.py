@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from miburi.errors import DataError, MiburiError
 
@@ -22,7 +23,9 @@ from .model import TSN
 from .modeldir import load_flow, load_tsn, read_card
 from .rgb import RGB
 from .sampling import TEST_SNIPPETS
-from .transforms import test_transform
+from .transforms import crop_columns, test_transform
+
+FLOW_MARGIN = 16  # px of the flow grid computed beyond what the test crop reads (DIS's patches see past it)
 
 
 def _bf16(precision: str, device: torch.device) -> bool:
@@ -79,7 +82,7 @@ class ClipScorer:
 class Recognizer(ClipScorer):
     def __init__(self, tsn: TSN, flow: torch.nn.Module | None, card: dict, *, crops: int = 1, snippets: int | None = None,
                  device: str | torch.device = "cpu", precision: str = "auto", batch: int = 16,
-                 familiarity: Familiarity | None = None) -> None:
+                 familiarity: Familiarity | None = None, flow_margin: int | None = FLOW_MARGIN) -> None:
         if crops not in (1, 10):
             raise MiburiError(f"crops must be 1 or 10, got {crops}")
         self.card, self.crops = card, int(crops)
@@ -101,6 +104,9 @@ class Recognizer(ClipScorer):
         self.familiarity = familiarity  # how like the training clips a clip is (familiar.py); None: not fitted
         self.last_distance: float | None = None
         self.last_feature: np.ndarray | None = None  # the last clip's mean backbone feature
+        if flow_margin is not None and not 0 <= int(flow_margin) <= 10_000:
+            raise MiburiError(f"flow margin must be >= 0 px (or None: the whole frame), got {flow_margin}")
+        self.flow_margin = flow_margin
 
     @classmethod
     def from_dir(cls, path: str | Path, *, with_flow: bool = True, **kw) -> "Recognizer":
@@ -122,8 +128,20 @@ class Recognizer(ClipScorer):
             return frames
         return np.stack([resize_frame(f, self.flow_size) for f in frames])
 
-    def frame_stacks(self, frames: np.ndarray) -> tuple[torch.Tensor, dict[str, float]]:
-        """The (snippets, 2L, h, w) flow stacks `predict` classifies, and their resize/flow seconds."""
+    def flow_columns(self) -> tuple[int, int] | None:
+        """Columns [c0, c1) of the flow grid (card's flow size, px) that the centre test crop reads,
+        `flow_margin` px wider on each side; None: the whole frame (10 crops, RGB, no margin set)."""
+        if self.crops != 1 or self.rgb or self.flow_margin is None:
+            return None
+        pool = int(self.card["flow"].get("pool") or 1)
+        w, h = self.flow_size
+        c0, c1 = crop_columns(w // pool, h // pool, self.input_size, margin=-(-int(self.flow_margin) // pool))
+        return None if c1 - c0 >= w // pool else (c0 * pool, c1 * pool)
+
+    def frame_stacks(self, frames: np.ndarray, *, columns: tuple[int, int] | None = None
+                     ) -> tuple[torch.Tensor, dict[str, float]]:
+        """The (snippets, 2L, h, w) flow stacks `predict` classifies, and their resize/flow seconds.
+        Flow is computed only on `columns` (default `flow_columns()`; the rest NaN: never read)."""
         frames = np.asarray(frames)
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
             raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
@@ -132,10 +150,18 @@ class Recognizer(ClipScorer):
                               "(predict_stacks), not frames")
         t0 = time.perf_counter()
         small = self._resize(frames)
+        columns = self.flow_columns() if columns is None else columns
+        if columns is not None and columns[1] - columns[0] >= self.flow_size[0]:
+            columns = None
+        if columns is not None:
+            small = small[:, :, columns[0]:columns[1]]
         t1 = time.perf_counter()
         with torch.inference_mode(), self._autocast():
             stacks = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
                                  batch=self.batch, device=self.device)
+            if columns is not None:  # back on the full grid, NaN where not computed
+                pool, full = int(self.card["flow"].get("pool") or 1), self.flow_size[0]
+                stacks = F.pad(stacks, (columns[0] // pool, (full - columns[1]) // pool), value=float("nan"))
         return stacks, {"resize": t1 - t0, "flow": time.perf_counter() - t1}
 
     @torch.no_grad()

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from miburi.errors import DataError
 from miburi.gesture.flowcache import BOUND
 
 SCALES = (1.0, 0.875)  # TSN's are (1, .875, .75, .66): its smaller crops cut the person's hands or head off
@@ -55,8 +56,9 @@ def compensate_camera(x: torch.Tensor, *, iters: int = 3, samples: int = 600) ->
     """(..., 2L, H, W) px -> the same with each field's camera motion (a robust affine fit of
     u and v over the picture) subtracted. The fit uses ~`samples` grid pixels and re-fits on
     the inliers (residual < 3 robust sigmas) `iters` times, so a moving person — a minority of
-    the pixels — is not part of the camera. The fit is not differentiated (end-to-end
-    gradients pass through the subtraction)."""
+    the pixels — is not part of the camera. NaN marks flow that was not computed (the columns
+    outside `crop_columns`): the fit reads only the rest, and NaN stays NaN. The fit is not
+    differentiated (end-to-end gradients pass through the subtraction)."""
     c, h, w = x.shape[-3:]
     if c % 2:
         raise ValueError(f"flow stacks have x/y channel pairs, got {c} channels")
@@ -65,15 +67,23 @@ def compensate_camera(x: torch.Tensor, *, iters: int = 3, samples: int = 600) ->
         basis = _affine_basis(h, w, x.device)
         a = basis[:, ::step, ::step].reshape(3, -1).T  # (P, 3)
         f = x.detach().float().reshape(-1, 2, h, w)[..., ::step, ::step].reshape(-1, 2, a.shape[0]).transpose(1, 2)
-        weight = torch.ones(f.shape[:2], device=x.device)
+        known = torch.isfinite(f).all(dim=-1)  # (N, P)
+        partial = not bool(known.all())
+        if partial:
+            f = torch.where(known[..., None], f, 0.0)
+        weight = known.float()
         eye = 1e-6 * torch.eye(3, device=x.device)
         for _ in range(max(1, iters)):
             atw = a.T[None] * weight[:, None, :]  # (N, 3, P)
             coef = torch.linalg.solve(atw @ a + eye, atw @ f)  # (N, 3, 2)
             d = f - a @ coef  # (N, P, 2); the norm written out: .norm(dim=-1) over 2 is ~30x slower on CPU
             res = torch.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])  # (N, P)
-            sigma = 1.4826 * res.median(dim=1, keepdim=True).values + 0.01
-            weight = (res < 3.0 * sigma).float()
+            if partial:
+                res = torch.where(known, res, float("nan"))
+                sigma = 1.4826 * res.nanmedian(dim=1, keepdim=True).values + 0.01
+            else:
+                sigma = 1.4826 * res.median(dim=1, keepdim=True).values + 0.01
+            weight = (res < 3.0 * sigma).float()  # NaN compares false: unknown pixels stay out
         cam = torch.einsum("kp,nkc->ncp", basis.reshape(3, -1), coef).reshape(*x.shape)
     return x - cam.to(x.dtype)
 
@@ -169,13 +179,33 @@ def mirror_labels(classes) -> list[int]:
     return out
 
 
+def crop_columns(width: int, height: int, size: int, *, margin: int = 0) -> tuple[int, int]:
+    """The columns [c0, c1) of a (height, width) field that `center_crop` reads (its bilinear
+    rescale's taps included), widened by `margin` on each side: flow outside them is never
+    seen by the test crop, so a recognizer need not compute it (a quarter of DIS's time)."""
+    short = scale_size(size)
+    ws = max(short, int(round(width * short / min(height, width))))
+    ox = (ws - size) // 2
+    if ws == width:
+        c0, c1 = ox, ox + size
+    else:
+        ratio = width / ws  # align_corners=False: output pixel j is centred on input (j + 0.5) * ratio - 0.5
+        reach = max(1.0, ratio)  # bilinear's taps, widened by the antialiasing of a shrink
+        c0 = int(np.floor((ox + 0.5) * ratio - 0.5 - reach))
+        c1 = int(np.floor((ox + size - 0.5) * ratio - 0.5 + reach)) + 2
+    return max(0, c0 - margin), min(width, c1 + margin)
+
+
 def center_crop(x: torch.Tensor, size: int, *, rgb: bool = False) -> torch.Tensor:
     """(N, 2L, H, W) px -> (N, 2L, size, size): TSN's test input (scale to 256, centre 224),
-    camera motion removed as in training."""
+    camera motion removed as in training. Flow outside `crop_columns` may be NaN (not computed)."""
     x = rescale(x if rgb else compensate_camera(x), scale_size(size))
     h, w = x.shape[-2:]
     oy, ox = (h - size) // 2, (w - size) // 2
-    return normalize(x[..., oy:oy + size, ox:ox + size], rgb=rgb)
+    out = x[..., oy:oy + size, ox:ox + size]
+    if not (torch.isfinite(out[..., 0]).all() and torch.isfinite(out[..., -1]).all()):
+        raise DataError(f"the {size}x{size} test crop reads flow that is NaN (not computed, or a broken flow method)")
+    return normalize(out, rgb=rgb)
 
 
 def ten_crop(x: torch.Tensor, size: int, *, rgb: bool = False) -> torch.Tensor:
