@@ -88,8 +88,8 @@ def register(sub) -> None:
     p.add_argument("--snippets", type=positive_int, help="snippets per video (default: the model card's; TSN's 25)")
     p.add_argument("--whole-frame-flow", action="store_true",
                    help="compute flow over the whole frame; by default a centre crop's model computes only the "
-                        "columns the crop reads, 16 px wider each side (a quarter less flow; labels changed on 3 of 198 "
-                        "borderline clips in our check, docs/performance.md)")
+                        "columns the crop reads, 16 px wider each side (less flow to compute; borderline clips may change "
+                        "label: docs/performance.md)")
     p.add_argument("--limit", type=positive_int, help="only the first N videos")
     p.add_argument("--every", type=positive_int, metavar="K",
                    help="every K-th video (a spread subset: every class and person; before --limit)")
