@@ -7,7 +7,7 @@ PyTorch's default init (docs/records/flow/<net>/log.jsonl, validated every 1000 
 rerun of them at the same 250-step resolution with --before. A network has left the plateau at
 the first validation 5 % below zero flow's EPE. Resumable (each run continues its checkpoint);
 the records go to docs/records/plateau/ and the report to docs/results.md. Usage:
-    nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--mean-loss] [--before] [--report-only]
+    nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--mean-loss] [--bn0] [--before] [--report-only]
 """
 
 from __future__ import annotations
@@ -42,13 +42,18 @@ def parse_args(argv=None):
     p.add_argument("--before", action="store_true", help="also rerun PyTorch's default init every 250 steps")
     p.add_argument("--mean-loss", action="store_true",
                    help="also the flownet init with --loss-reduction mean (every scale by its weight: coarse first)")
+    p.add_argument("--bn0", action="store_true",
+                   help="also --weight-init flownet-bn0 (residual blocks start as their shortcut; block networks)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
     return p.parse_args(argv)
 
 
-VARIANTS = {"flownet": [], "flownet-mean": ["--loss-reduction", "mean"]}  # run tag -> extra flags (init first)
+# run tag -> the init and recipe flags it trains with
+VARIANTS = {"flownet": ["--weight-init", "flownet"],
+            "flownet-mean": ["--weight-init", "flownet", "--loss-reduction", "mean"],
+            "flownet-bn0": ["--weight-init", "flownet-bn0"]}
 
 
 def run(a, model: str, init: str) -> None:
@@ -58,7 +63,7 @@ def run(a, model: str, init: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", "0.25", "--weight-init", init.split("-")[0], *VARIANTS.get(init, []),
+        cmd += ["--model", model, "--width", "0.25", *VARIANTS.get(init, ["--weight-init", init]),
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
@@ -139,7 +144,7 @@ def report(a) -> str:
     for m in a.models.split(","):
         before = val_curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or val_curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
-        for tag, what in (("flownet", ""), ("flownet-mean", " (mean loss)")):
+        for tag, what in (("flownet", ""), ("flownet-mean", " (mean loss)"), ("flownet-bn0", " (bn0)")):
             after = val_curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
             if tag == "flownet":
                 curves[m] = (before, after)
@@ -156,7 +161,8 @@ def report(a) -> str:
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/plateau.py` ({date}; {_machine()}); zero flow {zero:.2f} px, "
         f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs "
-        "(rows marked mean loss: also `--loss-reduction mean`).", "",
+        "(rows marked mean loss: also `--loss-reduction mean`; bn0: `--weight-init flownet-bn0`, each residual block "
+        "starting as its shortcut).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
@@ -202,6 +208,8 @@ def main(argv=None) -> int:
             run(a, m, "flownet")
             if a.mean_loss:
                 run(a, m, "flownet-mean")
+            if a.bn0 and m != "flownets":  # FlowNetS has no residual blocks
+                run(a, m, "flownet-bn0")
             if a.before:
                 run(a, m, "torch")
     for m in a.models.split(","):

@@ -60,3 +60,17 @@ def test_transposed_conv_fan_in_counts_the_inputs_each_output_sees():
 def test_unknown_init_is_refused():
     with pytest.raises(ValueError, match="unknown weight init"):
         create_model("flownets", width=0.25, init="xavier")
+
+
+@pytest.mark.parametrize("kind", ["res", "next32"])
+def test_bn0_starts_every_residual_block_as_its_shortcut(kind):
+    from miburi.flow.models.blocks import make_block
+    from miburi.flow.models.init import init_weights
+
+    torch.manual_seed(0)
+    block = init_weights(make_block(kind, 16, 32, kernel=3, stride=2), "flownet-bn0").eval()
+    x = torch.randn(2, 16, 12, 12)
+    with torch.no_grad():
+        assert torch.allclose(block(x), torch.nn.functional.leaky_relu(block.shortcut(x), 0.1), atol=1e-6)
+        plain = init_weights(make_block(kind, 16, 32, kernel=3, stride=2), "flownet").eval()
+        assert not torch.allclose(plain(x), torch.nn.functional.leaky_relu(plain.shortcut(x), 0.1), atol=1e-3)

@@ -7,6 +7,7 @@ import sys
 from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
+from miburi.flow.models.init import INITS
 
 # (flag, TrainConfig field, argparse kwargs); defaults are TrainConfig's, so a flag left out on
 # --resume means "as the checkpoint had it"
@@ -15,9 +16,10 @@ _TRAIN_FLAGS = [
     ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
     ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
                                                           "gestures:); their card sets --model and --width")),
-    ("--weight-init", "weight_init", dict(choices=["flownet", "torch"],
+    ("--weight-init", "weight_init", dict(choices=list(INITS),
                                           help="how random weights start: flownet (default; signal-preserving, off "
-                                               "FlowNet's no-motion plateau sooner: docs/results.md) or torch's "
+                                               "FlowNet's no-motion plateau sooner: docs/results.md), flownet-bn0 "
+                                               "(and every residual block starting as its shortcut) or torch's "
                                                "defaults (the study's networks before session 15)")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),

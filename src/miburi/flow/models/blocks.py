@@ -11,6 +11,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from .init import RESIDUAL_END, tag
+
 
 class StridedPointwise(nn.Conv2d):
     """A 1x1 conv with stride s, computed as the stride-1 conv of every s-th pixel: the same
@@ -53,6 +55,7 @@ class ResBlock(nn.Module):
     def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
         super().__init__()
         self.body = nn.Sequential(_cbr(cin, cout, kernel, stride), _cbr(cout, cout, 3, act=False))
+        tag(self.body[-1][1], RESIDUAL_END)
         self.shortcut = _shortcut(cin, cout, stride)
         self.act = nn.LeakyReLU(0.1, inplace=True)
 
@@ -83,6 +86,7 @@ class NeXtBlock(nn.Module):
             _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality)),
             _cbr(mid, cout, 1, act=False),
         )
+        tag(self.body[-1][1], RESIDUAL_END)
         self.shortcut = _shortcut(cin, cout, stride)
         self.act = nn.LeakyReLU(0.1, inplace=True)
 

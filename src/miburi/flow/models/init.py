@@ -17,6 +17,9 @@ docs/results.md, "The no-motion plateau", from `bench/plateau.py`).
 - attention's last layer zero, so A(x) = 0 and y = sigmoid(x) at start ("when attention(x) is
   0, the output features will be the same", sec. III-B);
 - flow predictors: 0.1 / sqrt(fan-in), first flows of ~2 px rather than tens of pixels.
+`flownet-bn0` adds Goyal et al.'s zero-gamma: the last BatchNorm of every residual body (Res and
+NeXt blocks) starts at 0, so each block starts as its shortcut (a plateau candidate for the
+block networks, whose signal the flownet init already keeps at unit scale).
 `torch` leaves PyTorch's defaults (what every network was trained with before session 15).
 """
 
@@ -27,11 +30,12 @@ import math
 import torch
 import torch.nn as nn
 
-INITS = ("flownet", "torch")
+INITS = ("flownet", "flownet-bn0", "torch")
 LEAKY = 0.1
 
 # Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
 PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
+RESIDUAL_END = "residual_end"  # the BatchNorm that closes a residual body
 
 
 def tag(module: nn.Module, role: str) -> nn.Module:
@@ -69,4 +73,8 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
             conv.weight.normal_(0.0, scale * gain / math.sqrt(fan_in(conv)))
         if conv.bias is not None:
             conv.bias.zero_()
+    if scheme == "flownet-bn0":
+        for bn in model.modules():
+            if isinstance(bn, nn.BatchNorm2d) and getattr(bn, "flow_role", None) == RESIDUAL_END:
+                bn.weight.zero_()
     return model
