@@ -497,6 +497,14 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     assert main(["gesture", "fuse", "--members", f"{a},{c}", "--out", str(tmp_path / "bad")]) == 2
     assert "length" in capsys.readouterr().err  # members must read the same snippets of the same flow
     assert main(["gesture", "fuse", "--members", str(a), "--out", str(tmp_path / "one")]) == 2
+    few = tmp_path / "few"  # a fusion's own snippets at test, over the members' 25
+    assert main(["gesture", "fuse", "--members", f"{a},{b}", "--snippets", "2", "--out", str(few)]) == 0
+    assert open_recognizer(few, with_flow=False).snippets == 2 and open_recognizer(fused, with_flow=False).snippets == 25
+    assert open_recognizer(few, with_flow=False, snippets=4).snippets == 4  # --snippets of eval still wins
+    bad = json.loads((few / "card.json").read_text())
+    (few / "card.json").write_text(json.dumps({**bad, "test_snippets": "2"}))
+    with pytest.raises(MiburiError, match="test_snippets"):
+        open_recognizer(few, with_flow=False)
     card = json.loads((fused / "card.json").read_text())
     card["members"][1] = "../../a"
     (fused / "card.json").write_text(json.dumps(card))

@@ -18,6 +18,8 @@ def register(sub) -> None:
     p.add_argument("--members", required=True, metavar="DIR,DIR[,...]", help="model folders from `gesture train`")
     p.add_argument("--weights", metavar="W,W[,...]", help="one per member (default: equal)")
     p.add_argument("--out", required=True, metavar="DIR", help="the fused model folder (new)")
+    p.add_argument("--snippets", type=int, metavar="N",
+                   help="snippets per clip at test (default: the members' card; fewer fields of flow, less time)")
     p.set_defaults(func=cmd_fuse)
 
     q = sub.add_parser("fuse-scores", help="fuse saved evaluations' class scores (TSN's two-stream late fusion)",
@@ -64,6 +66,6 @@ def cmd_fuse(args) -> int:
 
     members = [m.strip() for m in args.members.split(",") if m.strip()]
     weights = _weights(args.weights)
-    card = save_fusion(args.out, members, weights)
+    card = save_fusion(args.out, members, weights, snippets=args.snippets)
     print(f"{args.out}: fusion of {len(members)} models (weights {card['weights']})", file=sys.stderr)
     return 0

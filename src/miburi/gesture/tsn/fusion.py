@@ -52,10 +52,14 @@ def fusion_weights(weights: list[float] | None, count: int, *, what: str = "memb
     return weights
 
 
-def save_fusion(out: str | Path, members: list[str | Path], weights: list[float] | None = None) -> dict:
+def save_fusion(out: str | Path, members: list[str | Path], weights: list[float] | None = None, *,
+                snippets: int | None = None) -> dict:
     """Copy the member folders into OUT/members/ and write the fusion card (last). Members must
-    read the same snippets of the same flow: one flow computation feeds them all."""
+    read the same snippets of the same flow: one flow computation feeds them all. `snippets`:
+    the fusion's snippets per clip at test (default: the members')."""
     weights = fusion_weights(weights, len(members))
+    if snippets is not None and not 1 <= int(snippets) <= 1000:
+        raise MiburiError(f"--snippets must be in 1..1000, got {snippets}")
     cards = [read_card(m) for m in members]
     for m, c in zip(members[1:], cards[1:]):
         for key, want, have in (("classes", cards[0]["classes"], c["classes"]), ("length", cards[0]["length"], c["length"]),
@@ -74,6 +78,8 @@ def save_fusion(out: str | Path, members: list[str | Path], weights: list[float]
         names.append(f"members/{i}")
     card = {"format": FORMAT, "members": names, "weights": weights, "classes": cards[0]["classes"],
             "sources": [str(m) for m in members]}
+    if snippets is not None:
+        card["test_snippets"] = int(snippets)
     atomic_write_text(out / CARD, json.dumps(card, indent=2) + "\n")
     return card
 
@@ -108,6 +114,12 @@ class FusedRecognizer(ClipScorer):
                 raise MiburiError(f"{d / CARD}: member {n!r} points outside the folder")
         if len(names) != len(weights) or len(names) < 2:
             raise MiburiError(f"{d / CARD}: {len(names)} members, {len(weights)} weights")
+        own = card.get("test_snippets")
+        if own is not None:
+            if isinstance(own, bool) or not isinstance(own, int) or not 1 <= own <= 1000:
+                raise MiburiError(f"{d / CARD}: test_snippets must be a whole number in 1..1000, got {own!r}")
+            if kw.get("snippets") is None:
+                kw = {**kw, "snippets": own}
         members = [Recognizer.from_dir(d / n, with_flow=with_flow and i == 0, **kw) for i, n in enumerate(names)]
         for n, m in zip(names, members):
             if m.classes != members[0].classes or m.length != members[0].length:
