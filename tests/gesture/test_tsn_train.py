@@ -464,7 +464,7 @@ def test_familiar_cli_fits_calibrates_and_eval_reports_it(cached, tmp_path, caps
 
 
 @pytest.mark.slow
-def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path, capsys):
+def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path, capsys, monkeypatch):
     from miburi.gesture.flowcache import read_flow_stacks
     from miburi.gesture.tsn.opening import open_recognizer
 
@@ -497,6 +497,16 @@ def test_fuse_averages_the_members_scores_and_is_a_model_folder(cached, tmp_path
     assert main(["gesture", "fuse", "--members", f"{a},{c}", "--out", str(tmp_path / "bad")]) == 2
     assert "length" in capsys.readouterr().err  # members must read the same snippets of the same flow
     assert main(["gesture", "fuse", "--members", str(a), "--out", str(tmp_path / "one")]) == 2
+    import shutil
+
+    from miburi.perf import recognition
+
+    (tmp_path / "models").mkdir()
+    shutil.copytree(fused, tmp_path / "models" / "gesture")
+    monkeypatch.setenv("MIBURI_MODELS", str(tmp_path / "models"))
+    shipped = recognition._shipped()
+    deployed, kind, _ = recognition._recognizer(*recognition.own_method(*shipped[:2]), shipped)
+    assert kind == "shipped" and len(deployed.members) == 2  # the bench times the fusion as shipped, every member
     few = tmp_path / "few"  # a fusion's own snippets at test, over the members' 25
     assert main(["gesture", "fuse", "--members", f"{a},{b}", "--snippets", "2", "--out", str(few)]) == 0
     assert open_recognizer(few, with_flow=False).snippets == 2 and open_recognizer(fused, with_flow=False).snippets == 25

@@ -93,7 +93,7 @@ def _shipped() -> tuple[Path | None, dict | None, str | None]:
         return None, None, f"{d} is a window model, not a TSN"
     from miburi.gesture.tsn.fusion import is_fusion
 
-    if is_fusion(d):  # timed as its first member: the fusion runs each snippet through each member
+    if is_fusion(d):  # its flow and TSN facts are its first member's; its own row times the whole fusion
         import json
 
         d = d / json.loads((d / "card.json").read_text())["members"][0]
@@ -128,12 +128,16 @@ def _recognizer(name: str, width: float | None, shipped: tuple[Path | None, dict
         card = untrained_card(name, width=width)
         flow = load_method(name, weights=None, width=width, pool=POOL)
         return Recognizer(TSN(len(card["classes"]), backbone="small"), flow, card), "untrained", net
-    if own_method(d, card) == (name, width):
-        return open_recognizer(d), "shipped", None if width is None else "shipped"
+    from miburi.assets import shipped_gesture_model
+
+    root = shipped_gesture_model()
+    fused = root is not None and d != root  # d is the fusion's first member
+    if own_method(d, card) == (name, width):  # the deployed pipeline, as shipped: every member scores
+        return open_recognizer(root if fused else d), "shipped", None if width is None else "shipped"
     own = card["flow"]
     flow = load_method(name, weights=None, width=width, pool=int(own.get("pool") or 1))
     card = {**card, "flow": {**own, "method": name, "weights": None, **({"width": width} if width else {})}}
-    return Recognizer(load_tsn(d, card), flow, card), "shipped", net
+    return Recognizer(load_tsn(d, card), flow, card), "shipped member 0" if fused else "shipped", net
 
 
 def _bninception(name: str, width: float | None, shipped):

@@ -94,7 +94,7 @@ class FusedRecognizer(ClipScorer):
         self.card = {**first.card, **card}  # backbone, input size, flow: the members'; members, weights: its own
         self.classes, self.flow, self.flow_size = first.classes, first.flow, first.flow_size
         self.length, self.snippets, self.crops = first.length, first.snippets, first.crops
-        self.in_channels, self.rgb = first.in_channels, first.rgb
+        self.in_channels, self.rgb, self.input_size = first.in_channels, first.rgb, first.input_size
         self.bf16, self.device = first.bf16, first.device
         self.familiarity = familiarity
         self.last_timing: dict[str, float] = {}
