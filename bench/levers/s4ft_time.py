@@ -1,5 +1,6 @@
 """Seconds per 640x480 4 s clip of the shipped model (25 snippets) and of the s4-fine-tuned fusion
-(runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets, each with flow over the whole
+(runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets and of its member 1 alone at 25
+and 15, each with flow over the whole
 frame and over the columns the centre crop reads (the recognizer's default since session 16),
 timed alternately in one run on the bench's clip (2 torch threads, as `miburi bench`). Usage:
     .venv/bin/python bench/levers/s4ft_time.py [--repeats 5] [--out docs/records/recognizer/s4ft/timing_columns.json]
@@ -33,6 +34,9 @@ def main(argv=None) -> int:
         setups[f"shipped, dis-medium, 25 snippets, {where}"] = open_recognizer(shipped, snippets=25, **kw)
         setups[f"s4ft, dis-medium-s4, 25 snippets, {where}"] = open_recognizer(s4ft, snippets=25, **kw)
         setups[f"s4ft, dis-medium-s4, 10 snippets, {where}"] = open_recognizer(s4ft, snippets=10, **kw)
+        for n in (25, 15):  # one member alone: half the TSN's time
+            setups[f"s4ft member 1, dis-medium-s4, {n} snippets, {where}"] = open_recognizer(
+                REPO / "runs" / "lever" / "s4ft-m1", snippets=n, **kw)
     times = {k: [] for k in setups}
     for rec in setups.values():
         rec.predict(clip)  # warm-up

@@ -251,13 +251,18 @@ def test_a_centre_crop_recognizer_computes_only_the_columns_it_reads(videos, tmp
     rec, whole = open_recognizer(out, snippets=3, flow_margin=0), open_recognizer(out, snippets=3, flow_margin=None)
     c0, c1 = rec.flow_columns()
     assert 0 < c0 < c1 < 2 * W and c0 % 2 == 0 and c1 % 2 == 0  # pooled by 2: whole pooled pixels
-    stacks, _ = rec.frame_stacks(frames)
-    assert stacks.shape == whole.frame_stacks(frames)[0].shape
+    clip, _ = rec.frame_stacks(frames)
+    stacks, full = clip.stacks(), whole.frame_stacks(frames)[0].stacks()
+    assert stacks.shape == full.shape == clip.shape
     assert torch.isnan(stacks[..., :c0 // 2]).all() and torch.isnan(stacks[..., c1 // 2:]).all()
     assert torch.isfinite(stacks[..., c0 // 2:c1 // 2]).all()
     probs, _ = rec.predict(frames)
     assert np.isfinite(probs).all() and abs(float(probs.sum()) - 1) < 1e-4
-    assert open_recognizer(out, snippets=3, crops=10).flow_columns() is None  # corner crops read the sides
+    ten = open_recognizer(out, snippets=3, crops=10)
+    assert ten.flow_columns() is None  # corner crops read the sides
+    fields, _ = whole.frame_stacks(frames)  # per field, then stacked: the same test input as per stack
+    for r in (whole, ten):
+        torch.testing.assert_close(r.test_input(fields), r.test_input(full), atol=1e-4, rtol=0)
 
 
 class _Killed(Exception):

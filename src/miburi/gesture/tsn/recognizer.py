@@ -18,7 +18,7 @@ import torch.nn.functional as F
 from miburi.errors import DataError, MiburiError
 
 from .familiar import Familiarity
-from .flowstack import eval_stacks
+from .flowstack import SnippetFields, eval_stacks
 from .model import TSN
 from .modeldir import load_flow, load_tsn, read_card
 from .rgb import RGB
@@ -139,9 +139,10 @@ class Recognizer(ClipScorer):
         return None if c1 - c0 >= w // pool else (c0 * pool, c1 * pool)
 
     def frame_stacks(self, frames: np.ndarray, *, columns: tuple[int, int] | None = None
-                     ) -> tuple[torch.Tensor, dict[str, float]]:
-        """The (snippets, 2L, h, w) flow stacks `predict` classifies, and their resize/flow seconds.
-        Flow is computed only on `columns` (default `flow_columns()`; the rest NaN: never read)."""
+                     ) -> tuple[SnippetFields, dict[str, float]]:
+        """The clip's snippets `predict` classifies (as their distinct fields: `.stacks()` gives
+        the (snippets, 2L, h, w) stacks), and the resize/flow seconds. Flow is computed only on
+        `columns` (default `flow_columns()`; the rest NaN: never read)."""
         frames = np.asarray(frames)
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
             raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
@@ -157,12 +158,13 @@ class Recognizer(ClipScorer):
             small = small[:, :, columns[0]:columns[1]]
         t1 = time.perf_counter()
         with torch.inference_mode(), self._autocast():
-            stacks = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
-                                 batch=self.batch, device=self.device)
+            clip = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
+                               batch=self.batch, device=self.device, as_fields=True)
             if columns is not None:  # back on the full grid, NaN where not computed
                 pool, full = int(self.card["flow"].get("pool") or 1), self.flow_size[0]
-                stacks = F.pad(stacks, (columns[0] // pool, (full - columns[1]) // pool), value=float("nan"))
-        return stacks, {"resize": t1 - t0, "flow": time.perf_counter() - t1}
+                pad = (columns[0] // pool, (full - columns[1]) // pool)
+                clip = SnippetFields(F.pad(clip.fields, pad, value=float("nan")), clip.index)
+        return clip, {"resize": t1 - t0, "flow": time.perf_counter() - t1}
 
     @torch.no_grad()
     def window_scores(self, stacks: torch.Tensor) -> tuple[torch.Tensor, np.ndarray]:
@@ -170,9 +172,12 @@ class Recognizer(ClipScorer):
         window's mean backbone feature (D,): the classifier's input and what familiarity reads."""
         return self.crop_scores(self.test_input(stacks))
 
-    def test_input(self, stacks: torch.Tensor) -> torch.Tensor:
+    def test_input(self, stacks: torch.Tensor | SnippetFields) -> torch.Tensor:
         """(crops, N, 2L, S, S): camera motion removed, rescaled, cropped; a fusion whose members
-        share `input_key` computes it once (it is ~a third of a window's time on the CPU)."""
+        share `input_key` computes it once (it is ~a third of a window's time on the CPU), and
+        SnippetFields are transformed once per field, then stacked (the same numbers)."""
+        if isinstance(stacks, SnippetFields):
+            return stacks.gather(test_transform(stacks.fields, self.input_size, crops=self.crops, rgb=self.rgb))
         return test_transform(stacks, self.input_size, crops=self.crops, rgb=self.rgb)
 
     @property
