@@ -2,7 +2,9 @@
 (runs/lever/fusion-s4ft, from s4ft_eval.sh) at 25 and 10 snippets and of its member 1 alone at 25
 and 15, each with flow over the whole
 frame and over the columns the centre crop reads (the recognizer's default since session 16),
-timed alternately in one run on the bench's clip (2 torch threads, as `miburi bench`). Usage:
+timed alternately in one run on the bench's clip (2 torch threads, as `miburi bench`). "shipped" is
+models/gesture: the session-12 fusion when the records in docs/records/recognizer/s4ft/ were made
+(member 1 alone replaced it in session 16). Usage:
     .venv/bin/python bench/levers/s4ft_time.py [--repeats 5] [--out docs/records/recognizer/s4ft/timing_columns.json]
 """
 

@@ -92,7 +92,7 @@ def write_docs(rows: list[dict], missing: list[str], a, elapsed: float, zero: di
         + a.unseen + "` (other people, another generator seed). TSN: small backbone (BN-Inception in its own rows, at "
         f"{epochs_of(rows, BNI, a.bni_epochs)} epochs), K=3, 112 px, "
         "dropout 0.7 (rows \"K=7 x 10 fields\": the recognizer shipped since session 11, K=7 segments of 10 flow fields, "
-        "dropout 0.2; the DIS-medium one is models/gesture itself, the exact-flow one reads the generator's flow from "
+        "dropout 0.2; the DIS-medium one is the model shipped in session 11, the exact-flow one reads the generator's flow from "
         "caches, so it has no runtime), "
         f"{a.epochs:g} epochs (Adam 1e-3, x0.1 at 60 % and 90 %), 25 snippets x 1 centre crop at test; end-to-end rows: "
         f"{epochs_of(rows, E2E, a.e2e_epochs)} epochs from the fixed-flow row's TSN (Adam 1e-4, flow network 1e-5, + 0.1 x EPE to the exact flow); flow computed at {a.size} and pooled by "
