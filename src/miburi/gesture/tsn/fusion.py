@@ -23,6 +23,7 @@ from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_write_text
 
 from .familiar import Familiarity
+from .flowstack import SnippetFields
 from .modeldir import CARD, read_card
 from .recognizer import ClipScorer, Recognizer
 
@@ -152,7 +153,7 @@ class FusedRecognizer(ClipScorer):
         scores = sum(float(w) * s for w, (s, _) in zip(self.weights, parts))
         return scores, np.concatenate([f for _, f in parts])
 
-    def frame_stacks(self, frames: np.ndarray) -> tuple[torch.Tensor, dict[str, float]]:
+    def frame_stacks(self, frames: np.ndarray) -> tuple[SnippetFields, dict[str, float]]:
         spans = [m.flow_columns() for m in self.members]  # the flow, once, by the first member, where any member reads
         whole = (0, self.members[0].flow_size[0])
         columns = whole if None in spans else (min(c0 for c0, _ in spans), max(c1 for _, c1 in spans))

@@ -182,7 +182,7 @@ def mirror_labels(classes) -> list[int]:
 def crop_columns(width: int, height: int, size: int, *, margin: int = 0) -> tuple[int, int]:
     """The columns [c0, c1) of a (height, width) field that `center_crop` reads (its bilinear
     rescale's taps included), widened by `margin` on each side: flow outside them is never
-    seen by the test crop, so a recognizer need not compute it (a quarter of DIS's time)."""
+    seen by the test crop, so a recognizer need not compute it."""
     short = scale_size(size)
     ws = max(short, int(round(width * short / min(height, width))))
     ox = (ws - size) // 2
