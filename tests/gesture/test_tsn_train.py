@@ -258,6 +258,11 @@ def test_a_centre_crop_recognizer_computes_only_the_columns_it_reads(videos, tmp
     assert torch.isfinite(stacks[..., c0 // 2:c1 // 2]).all()
     probs, _ = rec.predict(frames)
     assert np.isfinite(probs).all() and abs(float(probs.sum()) - 1) < 1e-4
+    from miburi.gesture.data.spec import parse_gesture_spec
+    from miburi.gesture.train.evaluate import evaluate
+
+    res = evaluate(rec, parse_gesture_spec(f"folder:{videos / 'train'}").head(2), progress=False)
+    assert res["flow_columns"] == [c0, c1] and res["videos"] == 2  # the record says where flow was computed
     ten = open_recognizer(out, snippets=3, crops=10)
     assert ten.flow_columns() is None  # corner crops read the sides
     fields, _ = whole.frame_stacks(frames)  # per field, then stacked: the same test input as per stack
@@ -412,6 +417,7 @@ def test_exact_flow_cache_trains_and_scores_a_model_on_a_subset_of_its_classes(g
                  "--snippets", "3", "--json", str(report), "--quiet"]) == 0
     res = json.loads(report.read_text())
     assert res["videos"] == 4 and len(res["classes"]) == 10 and res["flow_cache"] == str(cache)
+    assert res["flow_columns"] is None  # read from a cache: whole fields
     assert res["support"]["on-the-left"] == 2 and res["per_class"]["yes"] is None
     assert {v["label"] for v in res["per_video"]} == {"on-the-left", "on-the-right"}
     assert np.asarray(res["confusion"]).sum() == 4

@@ -57,6 +57,9 @@ def evaluate(recognizer: Recognizer, dataset: GestureDataset, *, where: str = "m
             journal.add(rec)
     result = _metrics(recognizer, dataset, [by_id[it.clip_id] for it in dataset.items])
     result["resumed_videos"] = resumed
+    # where flow was computed (columns of the flow grid the test crop reads), None: whole frame or a cache
+    columns = None if cache is not None else recognizer.flow_columns()
+    result["flow_columns"] = list(columns) if columns is not None else None
     return result
 
 
@@ -68,6 +71,8 @@ def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDat
               "bf16": recognizer.bf16, "device": str(recognizer.device)}
     if cache is not None:  # flow read from a cache is another evaluation than flow computed
         header["flow_cache"] = str(cache)
+    elif recognizer.flow_columns() is not None:  # so is flow computed on the crop's columns only
+        header["flow_columns"] = list(recognizer.flow_columns())
     return EvalJournal(journal_for(report), header)
 
 

@@ -153,8 +153,12 @@ class FusedRecognizer(ClipScorer):
         scores = sum(float(w) * s for w, (s, _) in zip(self.weights, parts))
         return scores, np.concatenate([f for _, f in parts])
 
+    def flow_columns(self) -> tuple[int, int] | None:
+        """The columns any member's test crop reads (None: some member reads the whole frame)."""
+        spans = [m.flow_columns() for m in self.members]
+        return None if None in spans else (min(c0 for c0, _ in spans), max(c1 for _, c1 in spans))
+
     def frame_stacks(self, frames: np.ndarray) -> tuple[SnippetFields, dict[str, float]]:
-        spans = [m.flow_columns() for m in self.members]  # the flow, once, by the first member, where any member reads
+        columns = self.flow_columns()  # the flow, once, by the first member, where any member reads
         whole = (0, self.members[0].flow_size[0])
-        columns = whole if None in spans else (min(c0 for c0, _ in spans), max(c1 for _, c1 in spans))
-        return self.members[0].frame_stacks(frames, columns=columns)
+        return self.members[0].frame_stacks(frames, columns=whole if columns is None else columns)
