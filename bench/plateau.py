@@ -50,10 +50,10 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-# run tag -> the init and recipe flags it trains with
-VARIANTS = {"flownet": ["--weight-init", "flownet"],
-            "flownet-mean": ["--weight-init", "flownet", "--loss-reduction", "mean"],
-            "flownet-bn0": ["--weight-init", "flownet-bn0"]}
+# run tag -> (its label in the report, the init and recipe flags it trains with)
+VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
+            "flownet-mean": (" (mean loss)", ["--weight-init", "flownet", "--loss-reduction", "mean"]),
+            "flownet-bn0": (" (bn0)", ["--weight-init", "flownet-bn0"])}
 
 
 def run(a, model: str, init: str) -> None:
@@ -63,7 +63,7 @@ def run(a, model: str, init: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", "0.25", *VARIANTS.get(init, ["--weight-init", init]),
+        cmd += ["--model", model, "--width", "0.25", *VARIANTS.get(init, ("", ["--weight-init", init]))[1],
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
@@ -144,7 +144,7 @@ def report(a) -> str:
     for m in a.models.split(","):
         before = val_curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or val_curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
-        for tag, what in (("flownet", ""), ("flownet-mean", " (mean loss)"), ("flownet-bn0", " (bn0)")):
+        for tag, (what, _) in VARIANTS.items():
             after = val_curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
             if tag == "flownet":
                 curves[m] = (before, after)

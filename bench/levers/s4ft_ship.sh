@@ -1,6 +1,6 @@
 #!/bin/bash
 # issue 23: ship the s4-fine-tuned member 1 (bench/levers/s4ft.sh trains it; chosen on the validation people by
-# bench/levers/s4ft_members.sh and m1_eval.sh) as models/gesture: copy, fit familiarity as the shipped model's was
+# bench/levers/s4ft_members.sh and columns_eval.sh m1) as models/gesture: copy, fit familiarity as the shipped model's was
 # (training clips + the 40 pretraining people, threshold from the validation people), tune live spotting on the
 # validation scenes, evaluate, write the card. Needs the dis-medium-s4 caches of seeds 0, 2 and 100
 # (docs/datasets.md), e.g.

@@ -69,10 +69,11 @@ def open_journal(report: str | Path, recognizer: Recognizer, dataset: GestureDat
     header = {"model": fingerprint(model_dir), "dataset": dataset.name, "videos": len(dataset.items),
               "classes": list(dataset.classes), "snippets": recognizer.snippets, "crops": recognizer.crops,
               "bf16": recognizer.bf16, "device": str(recognizer.device)}
+    columns = recognizer.flow_columns()
     if cache is not None:  # flow read from a cache is another evaluation than flow computed
         header["flow_cache"] = str(cache)
-    elif recognizer.flow_columns() is not None:  # so is flow computed on the crop's columns only
-        header["flow_columns"] = list(recognizer.flow_columns())
+    elif columns is not None:  # so is flow computed on the crop's columns only
+        header["flow_columns"] = list(columns)
     return EvalJournal(journal_for(report), header)
 
 

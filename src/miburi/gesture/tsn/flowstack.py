@@ -49,7 +49,7 @@ class SnippetFields:
         return (s, self.fields.shape[1] * l, *self.fields.shape[-2:])
 
     def stacks(self) -> torch.Tensor:
-        return stack_fields(self.fields, self.index)
+        return self.gather(self.fields)
 
     def gather(self, per_field: torch.Tensor) -> torch.Tensor:
         """(..., F, C, h, w) per-field results -> (..., S, C*L, h, w) stacks, as `stack_fields`."""

@@ -159,6 +159,5 @@ class FusedRecognizer(ClipScorer):
         return None if None in spans else (min(c0 for c0, _ in spans), max(c1 for _, c1 in spans))
 
     def frame_stacks(self, frames: np.ndarray) -> tuple[SnippetFields, dict[str, float]]:
-        columns = self.flow_columns()  # the flow, once, by the first member, where any member reads
-        whole = (0, self.members[0].flow_size[0])
-        return self.members[0].frame_stacks(frames, columns=whole if columns is None else columns)
+        # the flow, once, by the first member, where any member reads
+        return self.members[0].frame_stacks(frames, columns=self.flow_columns())

@@ -26,6 +26,7 @@ from .sampling import TEST_SNIPPETS
 from .transforms import crop_columns, test_transform
 
 FLOW_MARGIN = 16  # px of the flow grid computed beyond what the test crop reads (DIS's patches see past it)
+OWN = "own"  # frame_stacks(columns=OWN): the columns this recognizer's own test crop reads
 
 
 def _bf16(precision: str, device: torch.device) -> bool:
@@ -96,6 +97,7 @@ class Recognizer(ClipScorer):
             self.tsn = self.tsn.to(memory_format=torch.channels_last)
         self.classes: list[str] = list(card["classes"])
         self.flow_size = tuple(int(v) for v in card["flow"]["size"])  # (W, H)
+        self.pool = int(card["flow"].get("pool") or 1)  # the TSN reads the field pooled by this
         self.input_size, self.length = int(card["input_size"]), int(card["length"])
         self.rgb = card["flow"]["method"] == RGB  # TSN's RGB stream: frames, not flow (rgb.py)
         self.in_channels = self.tsn.in_channels
@@ -133,16 +135,16 @@ class Recognizer(ClipScorer):
         `flow_margin` px wider on each side; None: the whole frame (10 crops, RGB, no margin set)."""
         if self.crops != 1 or self.rgb or self.flow_margin is None:
             return None
-        pool = int(self.card["flow"].get("pool") or 1)
+        pool = self.pool
         w, h = self.flow_size
         c0, c1 = crop_columns(w // pool, h // pool, self.input_size, margin=-(-int(self.flow_margin) // pool))
         return None if c1 - c0 >= w // pool else (c0 * pool, c1 * pool)
 
-    def frame_stacks(self, frames: np.ndarray, *, columns: tuple[int, int] | None = None
+    def frame_stacks(self, frames: np.ndarray, *, columns: tuple[int, int] | None | str = OWN
                      ) -> tuple[SnippetFields, dict[str, float]]:
         """The clip's snippets `predict` classifies (as their distinct fields: `.stacks()` gives
         the (snippets, 2L, h, w) stacks), and the resize/flow seconds. Flow is computed only on
-        `columns` (default `flow_columns()`; the rest NaN: never read)."""
+        `columns` (default `flow_columns()`; None: the whole frame; the rest NaN: never read)."""
         frames = np.asarray(frames)
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[-1] != 3:
             raise DataError(f"frames must be uint8 (T,H,W,3) RGB, got {frames.dtype} {tuple(frames.shape)}")
@@ -151,9 +153,7 @@ class Recognizer(ClipScorer):
                               "(predict_stacks), not frames")
         t0 = time.perf_counter()
         small = self._resize(frames)
-        columns = self.flow_columns() if columns is None else columns
-        if columns is not None and columns[1] - columns[0] >= self.flow_size[0]:
-            columns = None
+        columns = self.flow_columns() if columns == OWN else columns
         if columns is not None:
             small = small[:, :, columns[0]:columns[1]]
         t1 = time.perf_counter()
@@ -161,8 +161,7 @@ class Recognizer(ClipScorer):
             clip = eval_stacks(self.flow, small, snippets=self.snippets, length=self.length,
                                batch=self.batch, device=self.device, as_fields=True)
             if columns is not None:  # back on the full grid, NaN where not computed
-                pool, full = int(self.card["flow"].get("pool") or 1), self.flow_size[0]
-                pad = (columns[0] // pool, (full - columns[1]) // pool)
+                pad = (columns[0] // self.pool, (self.flow_size[0] - columns[1]) // self.pool)
                 clip = SnippetFields(F.pad(clip.fields, pad, value=float("nan")), clip.index)
         return clip, {"resize": t1 - t0, "flow": time.perf_counter() - t1}
 

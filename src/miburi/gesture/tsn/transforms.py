@@ -68,21 +68,15 @@ def compensate_camera(x: torch.Tensor, *, iters: int = 3, samples: int = 600) ->
         a = basis[:, ::step, ::step].reshape(3, -1).T  # (P, 3)
         f = x.detach().float().reshape(-1, 2, h, w)[..., ::step, ::step].reshape(-1, 2, a.shape[0]).transpose(1, 2)
         known = torch.isfinite(f).all(dim=-1)  # (N, P)
-        partial = not bool(known.all())
-        if partial:
-            f = torch.where(known[..., None], f, 0.0)
+        f = torch.where(known[..., None], f, 0.0)
         weight = known.float()
         eye = 1e-6 * torch.eye(3, device=x.device)
         for _ in range(max(1, iters)):
             atw = a.T[None] * weight[:, None, :]  # (N, 3, P)
             coef = torch.linalg.solve(atw @ a + eye, atw @ f)  # (N, 3, 2)
             d = f - a @ coef  # (N, P, 2); the norm written out: .norm(dim=-1) over 2 is ~30x slower on CPU
-            res = torch.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])  # (N, P)
-            if partial:
-                res = torch.where(known, res, float("nan"))
-                sigma = 1.4826 * res.nanmedian(dim=1, keepdim=True).values + 0.01
-            else:
-                sigma = 1.4826 * res.median(dim=1, keepdim=True).values + 0.01
+            res = torch.where(known, torch.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]), float("nan"))
+            sigma = 1.4826 * res.nanmedian(dim=1, keepdim=True).values + 0.01  # the median of the known ones
             weight = (res < 3.0 * sigma).float()  # NaN compares false: unknown pixels stay out
         cam = torch.einsum("kp,nkc->ncp", basis.reshape(3, -1), coef).reshape(*x.shape)
     return x - cam.to(x.dtype)
