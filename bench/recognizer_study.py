@@ -31,7 +31,8 @@ RUNS_DIR = ROOT / "runs" / "recognizer"
 BEGIN, END = "<!-- recognizer-results:begin -->", "<!-- recognizer-results:end -->"
 DATA = "data/miburi_v2_320"
 CACHES = {"dis": "data/cache_v2/dism320p2", "exact": "data/cache_v2/exact320p2",  # + _seed1, _seed2, _s100
-          "dis-fast": "data/cache_v2/disf320p2"}
+          "dis-fast": "data/cache_v2/disf320p2",
+          "dis-s4": "data/cache_v2/dis-medium-s4-320p2"}  # DIS-medium without refinement, patch stride 4 (issue 23)
 SETS = {  # name -> (data set spec, cache suffix)
     "train": (f"miburi:{DATA}:train", ""),
     "rep4": (f"miburi:{DATA}:test", ""),
@@ -56,7 +57,7 @@ class Run:
     change: str  # against the shipped model
     flags: list[str] | None = None  # `gesture train` flags; None: not a TSN run of ours
     data: str = "protocol"  # protocol (seed 0, reps 1-3) | pretrain (seed 100) | both (the oracle only) | negatives | gesticulate
-    flow: str = "dis"  # dis (DIS-medium) | dis-fast | exact
+    flow: str = "dis"  # dis (DIS-medium) | dis-fast | dis-s4 | exact
     kind: str = "tsn"  # tsn | shipped | oracle | fusion
     base: str | None = None  # the run this one changes one lever of (its own paired test)
     members: tuple[str, ...] = ()  # a fusion's runs (`miburi gesture fuse`, equal weights)
@@ -130,6 +131,25 @@ RUNS: dict[str, Run] = {
                           "(data/miburi_v2_320_neggest: reps 9-12, kind gesticulate)",
                           BASE + ["--epochs", "80", "--dropout", "0.2", "--segments", "7", "--length", "10"],
                           data="gesticulate", base="length-10"),
+    # the paper's backbone, pretrained on generated flow (our stand-in for its ImageNet start), against the small
+    # one under the same recipe: K=3 (BN-Inception at K=7 x 10 fields trains at ~1.6 clips/s here, a 6 h pair of
+    # runs), 10 fields per snippet, 5 epochs on the 40 seed-100 people, then 20 on the protocol's 12 (a third of
+    # pretrain-40-l10's and half of scale-ft-l10's epochs: the BN-Inception pair fits one session, ~2 h of one core)
+    "k3-pretrain-40": Run("small, K=3 x 10 fields, on 40 more generated people (seed 100; 5 epochs), dis-medium-s4 flow",
+                          BASE + ["--epochs", "5", "--dropout", "0.2", "--length", "10"], data="pretrain",
+                          flow="dis-s4"),
+    "k3-scale-ft": Run("k3-pretrain-40 fine-tuned on the protocol's 12 (20 epochs, lr 3e-4)",
+                       BASE + ["--epochs", "20", "--dropout", "0.2", "--length", "10", "--lr", "3e-4",
+                               "--init", "runs/recognizer/k3-pretrain-40"], flow="dis-s4", base="k3-pretrain-40"),
+    "bni-pretrain-40": Run("k3-pretrain-40 with BN-Inception (the paper's backbone, 112 px) instead of the small one",
+                           ["--backbone", "bninception", "--input-size", "112", "--optimizer", "adam", "--epochs", "5",
+                            "--dropout", "0.2", "--length", "10"], data="pretrain", flow="dis-s4",
+                           base="k3-pretrain-40"),
+    "bni-scale-ft": Run("bni-pretrain-40 fine-tuned on the protocol's 12 (20 epochs, lr 3e-4): k3-scale-ft with "
+                        "BN-Inception",
+                        ["--backbone", "bninception", "--input-size", "112", "--optimizer", "adam", "--epochs", "20",
+                         "--dropout", "0.2", "--length", "10", "--lr", "3e-4", "--init", "runs/recognizer/bni-pretrain-40"],
+                        flow="dis-s4", base="k3-scale-ft"),
 }
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import functools
 import json
 import os
 import sys
@@ -64,8 +65,7 @@ def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
 
     name = f"{Path(model).name}_{video.stem}"
     probs = SCENES_DIR / "probs" / f"{name}.npz"
-    weights = [p for p in Path(model).rglob("*") if p.suffix in (".safetensors", ".onnx") or p.name == "card.json"]
-    if probs.exists() and all(probs.stat().st_mtime > w.stat().st_mtime for w in weights):
+    if _fresh(model, probs):
         from miburi.live.recognizer import load_recognizer
         from miburi.robot.app import spotting_settings
 
@@ -77,11 +77,54 @@ def spot(model: str, video: Path, timeline: list, threads: int) -> dict:
     cfg = LiveConfig(source=str(video), sinks=[f"jsonl:{log}"], model=model, threads=threads, **DEMO_SPOTTING)
     trace: list[tuple[float, np.ndarray]] = []
     run_live(cfg, on_probs=lambda t, p: trace.append((float(t), np.asarray(p, np.float32))))
+    if not trace or trace[-1][0] < timeline[-1].end:  # run_live returns normally when stopped by a signal
+        raise SystemExit(f"{video}: the live run stopped at {trace[-1][0] if trace else 0:.1f} s of "
+                         f"{timeline[-1].end:.1f} s (interrupted?); its windows are not recorded")
     probs.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(probs) as tmp, open(tmp, "wb") as f:
-        np.savez(f, t=np.array([t for t, _ in trace]), probs=np.stack([p for _, p in trace]))
+        np.savez(f, t=np.array([t for t, _ in trace]), probs=np.stack([p for _, p in trace]), card=_card_digest(model))
     messages = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
     return _scored(video.stem, timeline, messages, cfg.window)
+
+
+def _card_digest(model: str) -> str:
+    """The model card without its spotting settings: writing those (`--tune --write`) changes
+    no window, so it must not make the recorded windows stale."""
+    import hashlib
+
+    card = json.loads(_card(model).read_text())
+    card.pop("spotting", None)
+    return hashlib.sha256(json.dumps(card, sort_keys=True).encode()).hexdigest()
+
+
+def _fresh(model: str, probs: Path) -> bool:
+    """Recorded windows are reused while the weights are older and the card (spotting aside) is
+    the same; a recording from before cards were digested goes by the card file's age."""
+    import numpy as np
+
+    if not probs.exists():
+        return False
+    files = [p for p in Path(model).rglob("*") if p.suffix in (".safetensors", ".onnx")]
+    if any(probs.stat().st_mtime <= w.stat().st_mtime for w in files):
+        return False
+    with np.load(probs) as data:
+        if "card" in data.files:
+            return str(data["card"]) == _card_digest(model)
+    return probs.stat().st_mtime > _card(model).stat().st_mtime
+
+
+def _card(model: str) -> Path:
+    """A TSN folder's card.json, or a window model's recognizer.json."""
+    card = Path(model) / "card.json"
+    return card if card.exists() else Path(model) / "recognizer.json"
+
+
+@functools.lru_cache(maxsize=None)
+def _classes(model: str) -> tuple[str, ...]:
+    """A model's classes, loaded once: a tuning grid replays thousands of scenes."""
+    from miburi.live.recognizer import load_recognizer
+
+    return tuple(load_recognizer(model).classes)
 
 
 def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
@@ -90,7 +133,6 @@ def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
     import numpy as np
 
     from miburi.live.decisions import DecisionConfig, Spotter
-    from miburi.live.recognizer import load_recognizer
     from miburi.robot.app import DEMO_SPOTTING, LiveConfig
 
     min_windows = settings.pop("min_windows", 2)
@@ -98,7 +140,7 @@ def replay(model: str, video: Path, timeline: list, settings: dict) -> dict:
     cfg = LiveConfig(source=str(video), model=model, **{**DEMO_SPOTTING, **settings})
     if not cfg.no_gate or cfg.window != DEMO_SPOTTING["window"] or cfg.snippets != DEMO_SPOTTING["snippets"]:
         raise SystemExit("replay: only the spotter's settings can change (windows were recorded as computed)")
-    classes = load_recognizer(model).classes
+    classes = _classes(model)
     if cfg.threshold is None or cfg.release is None:
         raise SystemExit("replay: give threshold and release")
     spotter = Spotter(classes, DecisionConfig(threshold=cfg.threshold, release=cfg.release, gate=False,

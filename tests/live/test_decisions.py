@@ -132,3 +132,31 @@ def test_a_class_held_briefly_before_another_is_its_start_misread():
     long = [(1, STILL, none), (2.0, STILL, yes), (2.0, STILL, YES), (1, STILL, none)]  # yes held 8 windows
     kept = run(Spotter(CLASSES, DecisionConfig(gate=False, switch_hold=4)), long)
     assert [(d.kind, d.gesture) for d in kept] == [("command", "yes"), ("command", "no")]
+
+
+def test_a_class_held_surely_is_no_misread_start():
+    """A stream that begins mid-gesture shows the whole gesture in only a few windows: a class
+    held more surely than the one taking over is a gesture of its own, however briefly held."""
+    none, sure, weak = (0.1, 0.1, 0.8), (0.98, 0.01, 0.01), (0.3, 0.6, 0.1)  # yes surely, then no weakly
+    script = [(0.75, STILL, sure), (2.5, STILL, weak), (1, STILL, none)]
+    cfg = DecisionConfig(gate=False, switch_hold=8)
+    assert [(d.kind, d.gesture) for d in run(Spotter(CLASSES, cfg), script)] == [("command", "yes"), ("command", "no")]
+    # the same brief start held less surely than what follows is still that gesture's start misread
+    script = [(0.75, STILL, (0.55, 0.35, 0.1)), (2.5, STILL, YES), (1, STILL, none)]
+    assert [(d.kind, d.gesture) for d in run(Spotter(CLASSES, cfg), script)] == [("command", "no")]
+
+
+def test_a_brief_class_after_a_gesture_is_its_end_misread():
+    """A class that takes over from a gesture and falls to nothing within `switch_hold` windows
+    was the end of that gesture read wrong (a lowered hand after stop-follow-me looks like yes):
+    rejected. At the end of the stream it is decided as usual: nothing showed it was over."""
+    none, yes = (0.1, 0.1, 0.8), (0.8, 0.1, 0.1)
+    cfg = DecisionConfig(gate=False, switch_hold=4)
+    tail = [(2.0, STILL, YES), (0.75, STILL, yes), (1, STILL, none)]  # no, then 3 windows of yes
+    ds = run(Spotter(CLASSES, cfg), tail)
+    assert [(d.kind, d.gesture) for d in ds] == [("command", "no"), ("rejected", "yes")]
+    assert "end misread" in ds[1].reason
+    both = [(2.0, STILL, YES), (2.0, STILL, yes), (1, STILL, none)]  # yes held 8 windows: a gesture of its own
+    assert [(d.kind, d.gesture) for d in run(Spotter(CLASSES, cfg), both)] == [("command", "no"), ("command", "yes")]
+    ended = [(2.0, STILL, YES), (0.75, STILL, yes)]  # the stream ends while yes is held
+    assert [(d.kind, d.gesture) for d in run(Spotter(CLASSES, cfg), ended)] == [("command", "no"), ("command", "yes")]

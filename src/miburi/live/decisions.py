@@ -16,7 +16,12 @@ A continuous classifier answers every 0.25 s, but a robot must act once per gest
    the gesture ended. One that had come to rest is decided as usual, and so is a classifier
    segment (without the gate nothing says whether the person still moves).
 With `gate=False` segments come from the classifier alone: a segment opens when a class other
-than `none` passes the threshold and closes when no class is held any more.
+than `none` passes the threshold and closes when no class is held any more. Gestures done back
+to back never let it fall to `none`, so a new class taking over ends one gesture and starts the
+next, with two guards against reading one gesture as two (`switch_hold` windows): a class held
+briefly and more weakly than the one taking over was that gesture's start misread; a class
+that takes over and then falls to nothing within `switch_hold` windows was the previous
+gesture's end misread (unless the stream ended: then nothing showed it was over).
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ class _Segment:
     hits: dict[str, int] = field(default_factory=lambda: collections.defaultdict(int))
     active: str | None = None
     run: tuple[str | None, int] = (None, 0)
+    after: str | None = None  # the gesture this one took over from, back to back (no gate)
 
 
 class Spotter:
@@ -80,6 +86,7 @@ class Spotter:
         self.last_command_end: float | None = None
         self.last_command: str | None = None
         self._cut = False  # the segment being decided was cut off by the end of the stream
+        self._ending = False  # deciding at the end of the stream
 
     # -- motion ----------------------------------------------------------------------------
     def motion(self, t: float, wall: float, energy: float) -> None:
@@ -118,7 +125,7 @@ class Spotter:
                     and not self._misread(seg, switched):
                 # without a gate, gestures done back to back never let the classifier fall to
                 # `none` in between: a new class taking over ends one gesture and starts the next
-                new = _Segment(start=t)
+                new = _Segment(start=t, after=max(seg.support, key=seg.support.get, default=None))
                 new.active, new.run = switched, seg.run
                 new.support[switched] = seg.support.pop(switched)
                 new.hits[switched] = seg.hits.pop(switched)
@@ -136,9 +143,14 @@ class Spotter:
     def _misread(self, seg: _Segment, switched: str) -> bool:
         """A class held for fewer than `switch_hold` windows before `switched` took over was the
         start of this gesture misread (the first second of stop-follow-me looks like yes), not a
-        gesture of its own: its support is dropped and the segment goes on as `switched`."""
+        gesture of its own: its support is dropped and the segment goes on as `switched`. Not so
+        if it was held more surely than `switched` is now: a start misread is the weaker reading
+        (a stream that begins mid-gesture shows a whole gesture in only a few windows)."""
         others = [c for c in seg.hits if c not in (switched, self.cfg.none_class)]
         if max((seg.hits[c] for c in others), default=0) >= self.cfg.switch_hold:
+            return False
+        now = seg.support[switched] / max(seg.hits[switched], 1)
+        if any(seg.support[c] / seg.hits[c] > now for c in others if seg.hits[c] >= self.cfg.min_windows):
             return False
         for c in others:
             seg.support.pop(c, None)
@@ -153,6 +165,7 @@ class Spotter:
     def finish(self, t: float, wall: float, probs: np.ndarray | None, now: float) -> list[Decision]:
         """End of stream: a gesture still open ends with its last motion; if the person was
         still moving it is decided `cut` (what it looked like is reported, nothing commanded)."""
+        self._ending = True
         if self.segment is not None and self._closed is None:
             self._cut = self.cfg.gate and self.gate.open and t - self.gate.last_motion < self.cfg.end_still
             event = self.gate.force_close(t, wall) if self.cfg.gate else None
@@ -161,7 +174,7 @@ class Spotter:
         try:
             return self.step(t, probs, now)
         finally:
-            self._cut = False
+            self._cut = self._ending = False
 
     def _vote(self, seg: _Segment, p: np.ndarray) -> str | None:
         """Update the segment's held class; returns a newly held class when it replaces another
@@ -206,6 +219,8 @@ class Spotter:
             return out("rejected", best, conf, "not a gesture")
         if self._cut:
             return out("cut", best, conf, "the source ended before the gesture did")
+        if seg.after is not None and not self._ending and seg.hits[best] < cfg.switch_hold:
+            return out("rejected", best, conf, f"held {seg.hits[best]} windows after {seg.after}: its end misread")
         # without a gate the cooldown guards against the same gesture firing again while it is
         # still in the trailing window; a different gesture may follow at once
         same = cfg.gate or best == self.last_command
