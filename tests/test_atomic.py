@@ -58,6 +58,15 @@ def test_a_directory_is_refused(tmp_path):
         atomic_write_text(tmp_path, "x")
 
 
+def test_a_path_under_a_file_is_a_clear_error(tmp_path):
+    """Its folder cannot be made: a FileExistsError / NotADirectoryError traceback before."""
+    (tmp_path / "afile").write_text("x")
+    for path in (tmp_path / "afile" / "x.json", tmp_path / "afile" / "deeper" / "x.json"):
+        with pytest.raises(MiburiError, match=f"{path}: cannot make its folder"):
+            atomic_write_text(path, "x")
+    assert (tmp_path / "afile").read_text() == "x"
+
+
 def test_a_new_file_gets_the_umask_mode_and_an_existing_one_keeps_its_own(tmp_path):
     """Issue 20 item 9: weights came out 0600 (safetensors creates its file so) beside 0644 cards."""
     import os

@@ -133,6 +133,29 @@ def test_weights_that_are_a_pickle_are_refused(tmp_path, capsys):
     assert code == 2 and "w.pt" in err
 
 
+def test_finite_weights_whose_flow_is_not_finite_are_refused(pairs_root, tmp_path, capsys):
+    """Every weight finite, but so large that the activations overflow: the command wrote NaN flow
+    and exited 0; the output is checked (one isfinite) and the weights named."""
+    import torch
+
+    from miburi.flow.models import create_model
+    from miburi.flow.weights import save_weights
+
+    torch.manual_seed(0)
+    net = create_model("flownets", width=0.25)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.mul_(1e4)
+    weights = tmp_path / "huge.safetensors"
+    save_weights(net, weights, {"model": "flownets", "width": 0.25})
+    d, flo = pairs_root / "sample0", tmp_path / "f.flo"
+    code, _, err = run(["flow", "infer", "--weights", str(weights), str(d / "frame1.png"), str(d / "frame2.png"),
+                        "--out", str(flo)], capsys)
+    assert code == 2 and err.strip().count("\n") == 0, err
+    assert err.startswith(f"miburi: error: {weights}: the network's output is not finite (NaN/inf)"), err
+    assert not flo.exists()
+
+
 @pytest.mark.slow
 def test_no_traceback_from_the_real_command(tmp_path):
     proc = subprocess.run(

@@ -56,6 +56,42 @@ TABLE = {
 }
 CASES = [(cmd, k) for cmd, rows in TABLE.items() for k in range(len(rows))]
 
+# rows whose one line must also say what is wrong: (argv, words the line holds). {tmp} also holds
+# img.png (a 64x48 image), pv5.json ({"per_video": 5}) and pvlist.json ({"per_video": [1, 2]})
+SAID = [
+    # a missing weights file is named as missing, not as a file without a model card
+    (["flow", "infer", "--weights", "{tmp}/missing.safetensors", "{tmp}/img.png", "{tmp}/img.png", "--out", "{tmp}/o.flo"],
+     "missing.safetensors: weights file not found"),
+    (["flow", "eval", "--weights", "{tmp}/missing.safetensors", "--dataset", "chairs:{tmp}/missing"],
+     "missing.safetensors: weights file not found"),
+    (["export", "onnx", "--weights", "{tmp}/missing.safetensors", "--size", "64x64", "--out", "{tmp}/o.onnx"],
+     "missing.safetensors: weights file not found"),
+    # results of another shape
+    (["gesture", "compare", "{tmp}/pv5.json", "{tmp}/pv5.json"], "pv5.json: 'per_video' must be a list of clip objects"),
+    (["gesture", "compare", "{tmp}/pvlist.json", "{tmp}/pvlist.json"], "pvlist.json: 'per_video' must be a list of clip objects"),
+    (["gesture", "fuse-scores", "{tmp}/pv5.json", "{tmp}/pv5.json"], "pv5.json: 'per_video' must be a list of clip objects"),
+    (["gesture", "fuse-scores", "{tmp}/pvlist.json", "{tmp}/pvlist.json"], "pvlist.json: 'per_video' must be a list"),
+    # an output folder that is a file, or an output file under a file: said first, before any work
+    (["demo", "--out", "{tmp}/text.txt", "--script", "yes", "--size", "64x48", "--fast", "--no-save"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["flow", "demo", "--out", "{tmp}/text.txt", "--size", "64x48"], "--out {tmp}/text.txt: is a file, not a folder"),
+    (["flow", "train", "--model", "flownets", "--dataset", "chairs:{tmp}/missing", "--out", "{tmp}/text.txt"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["gesture", "idt", "--train", "folder:{tmp}/adir", "--out", "{tmp}/text.txt"], "--out {tmp}/text.txt: is a file"),
+    (["gesture", "extract-flow", "--dataset", "folder:{tmp}/adir", "--flow", "dis-fast", "--out", "{tmp}/text.txt"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["gesture", "train", "--dataset", "folder:{tmp}/adir", "--flow", "dis-fast", "--out", "{tmp}/text.txt"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["gesture", "fuse", "--members", "{tmp}/missing1,{tmp}/missing2", "--out", "{tmp}/text.txt"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["record", "--gesture", "yes", "--user", "1", "--source", "{tmp}/missing.mp4", "--out", "{tmp}/text.txt"],
+     "--out {tmp}/text.txt: is a file, not a folder"),
+    (["flow", "infer", "--model", "zero", "{tmp}/img.png", "{tmp}/img.png", "--out", "{tmp}/text.txt/x.flo"],
+     "--out {tmp}/text.txt/x.flo: {tmp}/text.txt is a file, not a folder"),
+    (["gesture", "eval", "--dataset", "folder:{tmp}/adir", "--checkpoint", "{tmp}/missing", "--json", "{tmp}/text.txt/x.json"],
+     "--json {tmp}/text.txt/x.json: {tmp}/text.txt is a file, not a folder"),
+]
+
 
 def _commands() -> set[str]:
     import argparse
@@ -78,11 +114,15 @@ def test_the_table_covers_every_command():
     assert _commands() == set(TABLE)
 
 
-@pytest.mark.parametrize("cmd, k", CASES, ids=[f"{c.replace(' ', '-')}-{k}" for c, k in CASES])
-def test_bad_arguments_are_one_line_and_exit_2(cmd, k, tmp_path, capsys):
+def _scratch(tmp_path) -> None:
     (tmp_path / "text.txt").write_text("not a video, an image, a model or JSON\n")
     (tmp_path / "empty.bin").write_bytes(b"")
     (tmp_path / "adir").mkdir()
+
+
+@pytest.mark.parametrize("cmd, k", CASES, ids=[f"{c.replace(' ', '-')}-{k}" for c, k in CASES])
+def test_bad_arguments_are_one_line_and_exit_2(cmd, k, tmp_path, capsys):
+    _scratch(tmp_path)
     argv = [a.format(tmp=tmp_path) for a in TABLE[cmd][k]]
     try:
         code = main(argv)
@@ -91,3 +131,23 @@ def test_bad_arguments_are_one_line_and_exit_2(cmd, k, tmp_path, capsys):
     err = [line for line in capsys.readouterr().err.strip().splitlines() if line.strip()]
     assert code == 2, (argv, err)
     assert err and "error" in err[-1] and "Traceback" not in "\n".join(err), (argv, err)
+
+
+SAID_IDS = [f"{'-'.join(w for w in a[:2] if not w.startswith('-'))}-{k}" for k, (a, _) in enumerate(SAID)]
+
+
+@pytest.mark.parametrize("argv, said", SAID, ids=SAID_IDS)
+def test_the_one_line_says_what_is_wrong(argv, said, tmp_path, capsys):
+    import json
+
+    import cv2
+    import numpy as np
+
+    _scratch(tmp_path)
+    cv2.imwrite(str(tmp_path / "img.png"), np.full((48, 64, 3), 128, np.uint8))
+    (tmp_path / "pv5.json").write_text(json.dumps({"per_video": 5}))
+    (tmp_path / "pvlist.json").write_text(json.dumps({"per_video": [1, 2]}))
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    code = main(argv)
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if line.strip()]
+    assert code == 2 and len(err) == 1 and said.format(tmp=tmp_path) in err[0], (argv, err)

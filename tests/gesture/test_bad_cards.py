@@ -23,6 +23,7 @@ BAD = {
     "pool-zero": ({"flow": {**CARD["flow"], "pool": 0}}, "flow.pool must be"),
     "input-size-negative": ({"input_size": -3}, "input_size must be"),
     "length-text": ({"length": "x"}, "length must be"),
+    "backbone-unknown": ({"backbone": "nosuch"}, "backbone must be one of bninception, small"),
 }
 
 

@@ -89,6 +89,43 @@ def test_a_failing_sink_does_not_stop_the_others(setup, tmp_path, capsys):
     assert rc == 0, err
     assert [json.loads(x)["gesture"] for x in log.read_text().splitlines()] == ["on-the-right"]
     assert err.count("sink jsonl:/dev/full") == 1 and "sink_errors=1" in err
+    assert err.count("/dev/full") == 1 and "on close" not in err, err  # its close fails on the same bytes: no news
+
+
+@pytest.mark.slow
+def test_a_reader_that_hangs_up_on_stdout_costs_no_other_sink_a_command(tmp_path):
+    """`miburi run | head -0`: stdout's reader is gone before the first command. That sink is
+    reported once; the command log still gets every command, and the run ends as usual (0)."""
+    import subprocess
+    import sys
+
+    both = RIGHT[:2] + [(22, (0, 0)), (21, (-3, 0)), (24, (0, 0))]  # right, pause 1.5 s, left
+    clip = write_video(tmp_path / "both.mp4", render(both))
+    model = save_window_model(tmp_path / "model", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    log = tmp_path / "cmds.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
+                             "--sink", "stdout", "--sink", f"jsonl:{log}", "--threads", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader hangs up at once
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0, err
+    assert [json.loads(x)["gesture"] for x in log.read_text().splitlines()] == ["on-the-right", "on-the-left"]
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert lines == ["miburi: sink stdout: Broken pipe; the other sinks keep receiving commands"], err
+
+
+def test_save_is_checked_before_the_run_starts(setup, tmp_path, capsys):
+    """--save naming a folder (or a path under a file) was two lines at the end of the run."""
+    clip, model = setup
+    (tmp_path / "d.mp4").mkdir()
+    (tmp_path / "afile").write_text("x")
+    for save, said in [(tmp_path / "d.mp4", f"--save {tmp_path / 'd.mp4'}: is a directory, not a file to write"),
+                       (tmp_path / "afile" / "v.mp4", f"{tmp_path / 'afile'} is a file, not a folder")]:
+        assert main(["run", "--source", str(clip), "--model", str(model), "--save", str(save)]) == 2
+        out, err = capsys.readouterr()
+        lines = err.strip().splitlines()
+        assert out == "" and len(lines) == 1 and said in lines[0], err  # no command: the clip was never run
 
 
 def test_run_with_a_vocabulary_of_ones_own(setup, tmp_path, capsys):

@@ -169,3 +169,36 @@ def test_view_server_answers_local_names_only_and_drops_idle_connections():
         idle.close()
     finally:
         web.close()
+
+
+def test_a_viewer_that_hangs_up_mid_request_prints_no_traceback(capfd):
+    """A browser tab closed mid-request or mid-response (ECONNRESET, EPIPE) is routine: it printed
+    socketserver's whole traceback on the robot's terminal; the view stays quiet and serves on."""
+    import socket
+    import struct
+    from types import SimpleNamespace
+
+    from miburi.live.view import ViewState
+    from miburi.live.webview import WebView
+
+    state = ViewState(classes=CLASSES)
+    web = WebView(state, port=0, fps=50)
+    port = int(web.url.rsplit(":", 1)[1].strip("/"))
+
+    def hang_up(request: bytes) -> None:
+        s = socket.create_connection(("127.0.0.1", port), timeout=5)
+        s.sendall(request)
+        time.sleep(0.2)  # the server is reading (or waiting for a picture) when the reset comes
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close with RST
+        s.close()
+
+    try:
+        hang_up(b"GET /status")  # half a request line: the server's read is reset
+        hang_up(b"GET /frame.jpg HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")  # it waits for a picture ...
+        state.on_frame(SimpleNamespace(image=np.zeros((48, 64, 3), np.uint8), t=0.1), None)  # ... and writes it
+        time.sleep(1.0)
+        assert _get(web.url + "status.json").startswith(b"{")
+    finally:
+        web.close()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Exception occurred" not in err, err

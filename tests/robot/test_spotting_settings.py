@@ -43,3 +43,27 @@ def test_numbers_that_cannot_be_are_refused_before_anything_starts():
                     ({"show": -1}, "--show is a TCP port"), ({"show": 70000}, "--show is a TCP port")]:
         with pytest.raises(MiburiError, match=msg):
             _cfg(**kw)
+
+
+def test_gate_and_timing_numbers_that_mean_nothing_are_refused():
+    """NaN, negative or infinite settings were accepted and ran a gate that never opens or closes."""
+    nan, inf = float("nan"), float("inf")
+    for kw, msg in [({"energy_on": nan}, "--energy-on must be a finite number >= 0, got nan"),
+                    ({"energy_off": -1.0}, "--energy-off must be a finite number >= 0, got -1.0"),
+                    ({"cooldown": nan}, "--cooldown must be a finite number >= 0"),
+                    ({"cooldown": -1.0}, "--cooldown must be a finite number >= 0"),
+                    ({"hold": nan}, "--hold must be a finite number >= 0"),
+                    ({"hold": inf}, "--hold must be a finite number >= 0"),
+                    ({"fps": inf}, "--fps must be a finite number, got inf"),
+                    ({"window": inf}, "--window must be a finite number"),
+                    ({"queue_size": 0}, "--queue-size must be >= 1, got 0")]:
+        with pytest.raises(MiburiError, match=msg):
+            _cfg(**kw)
+    assert _cfg(cooldown=0.0, energy_on=0.0, energy_off=0.0, hold=0.0, max_latency=inf).max_latency == inf
+
+
+def test_run_refuses_them_in_one_line(capsys):
+    from miburi.cli.main import main
+
+    assert main(["run", "--source", "x.mp4", "--energy-on", "nan"]) == 2
+    assert capsys.readouterr().err.strip() == "miburi: error: --energy-on must be a finite number >= 0, got nan"

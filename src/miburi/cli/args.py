@@ -49,6 +49,24 @@ def size_wh(*, min_side: int = 32, even: bool = False) -> Callable[[str], tuple[
     return parse
 
 
+def check_device(text: str, flag: str = "--device") -> None:
+    """A torch device this install can use, checked before minutes of work: a CPU-only torch asked
+    for CUDA fails deep inside with an AssertionError, not a line."""
+    import torch
+
+    try:
+        device = torch.device(text)
+    except (RuntimeError, ValueError):
+        raise MiburiError(f"{flag} {text!r}: not a torch device (cpu, cuda, cuda:1, ...)") from None
+    if device.type != "cuda":
+        return
+    if not torch.backends.cuda.is_built():
+        raise MiburiError(f"{flag} {text}: this torch has no CUDA (it is torch {torch.__version__}); use --device cpu")
+    count = torch.cuda.device_count()
+    if count == 0 or (device.index or 0) >= count:
+        raise MiburiError(f"{flag} {text}: {count} CUDA device(s) visible" + ("" if count else "; use --device cpu"))
+
+
 def devices(text: str):
     return text if text == "auto" else positive_int(text)
 

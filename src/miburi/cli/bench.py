@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_file
 
 
 def register(sub) -> None:
@@ -139,6 +140,10 @@ def cmd_bench(args) -> int:
     from miburi.perf.run import run_bench
     from miburi.utils.atomic import atomic_write_text
 
+    check_out_file(args.json, "--json")  # before minutes of measuring, not after them
+    check_out_file(args.md, "--md")
+    if args.accuracy:
+        check_out_file(args.plot, "--plot")
     if args.threads is not None:
         if args.threads < 1:
             raise MiburiError(f"--threads must be >= 1, got {args.threads}")

@@ -89,7 +89,9 @@ def cmd_export_flow(args) -> int:
     from miburi.flow.io import write_flo, write_image
     from miburi.gesture.layout import parse_clip_id
     from miburi.gesture.synth.gt import GroundTruth
+    from miburi.utils.outputs import check_out_file
 
+    check_out_file(args.out)
     root = dataset_root(args.dataset)
     clip = parse_clip_id(args.clip)
     gt = GroundTruth.of(root, clip)

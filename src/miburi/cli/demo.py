@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_dir
 
 SCRIPT = "follow-me,none:distractor,stop-follow-me,bring-food,on-the-left,yes"
 
@@ -43,6 +44,7 @@ def cmd_demo(args) -> int:
     from miburi.robot.dispatcher import Dispatcher
     from miburi.robot.sinks import DispatcherSink
 
+    check_out_dir(args.out)  # before a scene is rendered into it
     if args.model is None and shipped_gesture_model() is None:
         from miburi.cli.flow_demo import cmd_demo as flow_demo
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_file
 
 
 def register(sub) -> None:
@@ -34,6 +35,7 @@ def cmd_onnx(args) -> int:
         raise MiburiError(f"{args.model!r} is a classical (OpenCV) method: only networks export to ONNX")
     if not args.out.endswith(".onnx"):
         raise MiburiError(f"--out {args.out}: expected a .onnx file name")
+    check_out_file(args.out)
     if not args.tolerance > 0:
         raise MiburiError(f"--tolerance must be > 0, got {args.tolerance}")
     model = load_method(args.model, weights=args.weights, width=args.width)

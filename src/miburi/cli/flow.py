@@ -9,6 +9,7 @@ from pathlib import Path
 
 from miburi.cli.args import positive_float  # noqa: F401  (re-exported for other commands)
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_file
 from miburi.utils.sizes import parse_size  # noqa: F401  (re-exported for other commands)
 
 
@@ -76,10 +77,14 @@ def cmd_models(args) -> int:
 
 
 def cmd_infer(args) -> int:
+    import numpy as np
+
     from miburi.flow import io
     from miburi.flow.methods import estimate, load_method
     from miburi.flow.viz import flow_to_color
 
+    check_out_file(args.out, "--out")
+    check_out_file(args.viz, "--viz")
     method = load_method(args.model, weights=args.weights, width=args.width)
     im1, im2 = io.read_image(args.img1), io.read_image(args.img2)
     if im1.shape != im2.shape:
@@ -99,7 +104,7 @@ def cmd_infer(args) -> int:
             io.write_flo(out, flow)
     if args.viz:
         io.write_image(args.viz, flow_to_color(flow))
-    mag = (flow**2).sum(-1) ** 0.5
+    mag = np.hypot(*np.moveaxis(flow.astype(np.float64), -1, 0))  # float32 overflows where the flow is merely huge
     print(f"flow {flow.shape[1]}x{flow.shape[0]}  mean |flow| {mag.mean():.2f}px  max {mag.max():.2f}px  {seconds * 1000:.0f} ms")
     return 0
 
@@ -120,6 +125,10 @@ def cmd_eval(args) -> int:
     from miburi.flow.methods import load_method
     from miburi.utils.atomic import atomic_write_text
 
+    check_out_file(args.json, "--json")  # before the evaluation, not after it
+    if args.report:
+        for suffix in (".md", ".csv"):
+            check_out_file(args.report + suffix, "--report")
     method = load_method(args.model, weights=args.weights, width=args.width)
     if args.size:
         from miburi.flow.resized import AtSize

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
+
+from miburi.utils.outputs import check_out_dir
 
 
 def register(sub) -> None:
@@ -26,7 +27,7 @@ def cmd_demo(args) -> int:
     from miburi.flow.viz import flow_to_color
 
     w, h = parse_size(args.size)
-    out = Path(args.out)
+    out = check_out_dir(args.out)
     pair = render_pair(pair_rng(args.seed, 0), width=w, height=h)
     io.write_image(out / "frame1.png", pair.img1)
     io.write_image(out / "frame2.png", pair.img2)

@@ -8,6 +8,7 @@ from miburi.cli.args import add_config_flags, config_values, devices, positive_i
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
 from miburi.flow.models.init import INITS
+from miburi.utils.outputs import check_out_dir, check_out_file
 
 # (flag, TrainConfig field, argparse kwargs); defaults are TrainConfig's, so a flag left out on
 # --resume means "as the checkpoint had it"
@@ -84,6 +85,7 @@ def cmd_train(args) -> int:
 
     with_gesture_data()
 
+    check_out_dir(args.out)
     if args.threads:
         import torch
 
@@ -120,6 +122,7 @@ def cmd_export(args) -> int:
 
     with_gesture_data()
 
+    check_out_file(args.out)
     epe = None
     if args.val:
         from miburi.flow.data import parse_dataset_spec
@@ -142,6 +145,8 @@ def cmd_report(args) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+    for suffix in (".md", ".csv"):
+        check_out_file(args.out + suffix)
     w, h = parse_size(args.runtime_size)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if not methods:

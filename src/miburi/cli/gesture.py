@@ -6,10 +6,11 @@ import sys
 import time
 from pathlib import Path
 
-from miburi.cli.args import int_at_least
+from miburi.cli.args import check_device, int_at_least
 from miburi.cli.flow import parse_size, positive_float
 from miburi.errors import MiburiError
 from miburi.utils.cores import usable_cores
+from miburi.utils.outputs import check_out_dir
 
 # kept here (not imported from gesture.data.spec) so building the parser does not load cv2
 SPEC_HELP = ("miburi:ROOT[:train|test|all], isogd:ROOT:train|valid|test, ucf:ROOT:train|test|LISTFILE, "
@@ -63,6 +64,8 @@ def cmd_extract_flow(args) -> int:
     from miburi.gesture.extract import LOG, extract_dataset
     from miburi.gesture.tsn.rgb import RGB, load_input
 
+    check_out_dir(args.out)
+    check_device(args.device)
     size = parse_size(args.size)
     if args.batch < 1:
         raise MiburiError(f"--batch must be >= 1, got {args.batch}")

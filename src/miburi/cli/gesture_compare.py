@@ -7,6 +7,7 @@ import json
 from miburi.cli.flow import positive_float
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_write_text
+from miburi.utils.outputs import check_out_file
 
 
 def register(sub) -> None:
@@ -29,6 +30,7 @@ def cmd_compare(args) -> int:
 
     if not args.alpha < 1:
         raise MiburiError(f"--alpha must be below 1, got {args.alpha}")
+    check_out_file(args.json, "--json")
     (a, set_a), (b, set_b) = load_per_clip(args.a), load_per_clip(args.b)
     if set_a and set_b and set_a != set_b and not args.any_data:
         raise MiburiError(f"{args.a} is on {set_a} but {args.b} on {set_b}: compare results on the same data set "

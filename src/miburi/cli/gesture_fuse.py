@@ -4,9 +4,9 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_dir, check_out_file
 
 
 def register(sub) -> None:
@@ -48,8 +48,7 @@ def cmd_fuse_scores(args) -> int:
     from miburi.gesture.scorefusion import fuse_scores
     from miburi.utils.atomic import atomic_write_text
 
-    if args.json and Path(args.json).is_dir():
-        raise MiburiError(f"--json {args.json}: is a folder")
+    check_out_file(args.json, "--json")
     r = fuse_scores(args.results, _weights(args.weights))
     print(f"fused {len(args.results)} results (weights {r['weights']}): accuracy {100 * r['accuracy']:.1f} % of "
           f"{r['videos']} clips" + (f" ({r['left_out']} scored by only some, left out)" if r["left_out"] else ""))
@@ -64,6 +63,7 @@ def cmd_fuse_scores(args) -> int:
 def cmd_fuse(args) -> int:
     from miburi.gesture.tsn.fusion import save_fusion
 
+    check_out_dir(args.out)
     members = [m.strip() for m in args.members.split(",") if m.strip()]
     weights = _weights(args.weights)
     card = save_fusion(args.out, members, weights, snippets=args.snippets)

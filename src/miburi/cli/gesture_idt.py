@@ -11,6 +11,7 @@ from miburi.cli.flow import parse_size, positive_float
 from miburi.cli.gesture import SPEC_HELP
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_write_text
+from miburi.utils.outputs import check_out_dir, check_out_file
 
 KINDS = ("traj", "hog", "hof", "mbhx", "mbhy")  # kept here so building the parser does not load cv2
 
@@ -65,6 +66,8 @@ def _check(args) -> list[str]:
         raise MiburiError("VIDEO arguments are classified with --model DIR")
     if args.model and not (args.videos or args.test):
         raise MiburiError("with --model, give --test SPEC to evaluate or VIDEO files to classify")
+    check_out_dir(args.out)
+    check_out_file(args.json, "--json")
     return kinds
 
 

@@ -10,6 +10,7 @@ from miburi.cli.flow import positive_float
 from miburi.cli.gesture import SPEC_HELP
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_write_text
+from miburi.utils.outputs import check_out_file
 
 
 def register(sub) -> None:
@@ -35,6 +36,8 @@ def cmd_oracle(args) -> int:
 
     if args.confusion and not args.confusion.lower().endswith(".png"):
         raise MiburiError(f"--confusion {args.confusion}: expected a .png file")
+    check_out_file(args.json, "--json")  # before the features are read and the model fitted
+    check_out_file(args.confusion, "--confusion")
     t0 = time.perf_counter()
     import numpy as np
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import sys
 
-from miburi.cli.args import add_config_flags, config_values, devices, positive_int
+from miburi.cli.args import add_config_flags, check_device, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float
 from miburi.cli.gesture import SPEC_HELP
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_dir, check_out_file
 
 # (flag, config field, argparse kwargs); a flag left out on --resume means "as the checkpoint had it"
 _TRAIN_FLAGS = [
@@ -102,6 +103,7 @@ def register(sub) -> None:
 def cmd_train(args) -> int:
     from miburi.gesture.train import TSNTrainConfig, train
 
+    check_out_dir(args.out)
     explicit, values = config_values(args, _TRAIN_FLAGS, needs=("dataset", "flow"), command="gesture train")
     if "flow_size" in values:
         values["flow_size"] = parse_size(values["flow_size"])
@@ -118,12 +120,7 @@ def cmd_train(args) -> int:
 def _check_outputs(args) -> None:
     from pathlib import Path
 
-    import torch
-
-    try:
-        torch.device(args.device)
-    except (RuntimeError, ValueError):
-        raise MiburiError(f"--device {args.device!r}: not a torch device (cpu, cuda, cuda:1, ...)") from None
+    check_device(args.device)
     if args.confusion:
         import matplotlib.figure
 
@@ -132,10 +129,8 @@ def _check_outputs(args) -> None:
         if suffix not in formats:
             raise MiburiError(f"--confusion {args.confusion}: an image name (.png, .svg, .pdf, ...), "
                               f"got {'.' + suffix if suffix else 'no suffix'}")
-    for flag in ("json", "confusion"):
-        value = getattr(args, flag)
-        if value and Path(value).is_dir():
-            raise MiburiError(f"--{flag} {value}: is a directory, not a file to write")
+    check_out_file(args.json, "--json")
+    check_out_file(args.confusion, "--confusion")
 
 
 def cmd_eval(args) -> int:

@@ -7,6 +7,7 @@ from pathlib import Path
 from miburi.cli.args import non_negative as _non_negative
 from miburi.cli.flow import positive_float
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_dir
 
 
 def register(sub) -> None:
@@ -42,6 +43,7 @@ def cmd_record(args) -> int:
     from miburi.gesture.record import capture_camera, file_take, record_from_bag, record_from_file
 
     check_gesture(args.gesture)
+    check_out_dir(args.out)
     cam = _camera(args.source)
     if args.source.startswith("bag:"):
         ann = record_from_bag(args.source[4:], root=args.out, gesture=args.gesture, user=args.user,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch.nn as nn
 
 from miburi.errors import MiburiError
@@ -25,6 +27,8 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     """
     if int(pool) < 1:
         raise MiburiError(f"flow pool factor must be >= 1, got {pool}")
+    if weights and not Path(weights).is_file():  # before the card: a typo is a missing file, not a missing card
+        raise MiburiError(f"{weights}: weights file not found")
     card = read_card(weights) if weights else {}
     if name is None:
         name = card.get("model")
@@ -45,7 +49,7 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
     model = create_model(key, width=width)
     if weights:
         load_into(model, weights)
-    model.card = card
+    model.card, model.weights_file = card, weights
     return _pooled(model.eval(), pool)
 
 
@@ -82,4 +86,7 @@ def estimate(method: nn.Module, image1, image2):
         raise MiburiError(f"images differ in size: {image1.shape[1]}x{image1.shape[0]} vs {image2.shape[1]}x{image2.shape[0]}")
     with torch.inference_mode():
         flow = method(image_tensor(image1), image_tensor(image2))["flow"][0]
+    if not bool(torch.isfinite(flow).all()):  # finite but huge weights overflow: NaN flow is no answer
+        where = getattr(method, "weights_file", None) or getattr(method, "model_name", None) or type(method).__name__
+        raise MiburiError(f"{where}: the network's output is not finite (NaN/inf); these weights are not usable")
     return flow.permute(1, 2, 0).float().numpy()

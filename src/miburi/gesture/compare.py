@@ -15,16 +15,38 @@ from pathlib import Path
 
 from miburi.errors import MiburiError
 
+# a result's list of clips -> (the keys each row must have: clip id, label, prediction), per tool
+ROWS = {"predictions": ("clip", "label", "pred"), "per_video": ("clip_id", "label", "predicted")}
+
 
 def per_clip(result: dict, *, where: str = "result") -> dict[str, bool]:
     """clip id -> classified right, from a `gesture eval` JSON (`per_video`) or a `gesture idt` one
     (`predictions`); unlabelled clips are left out."""
-    if "predictions" in result:
-        return {v["clip"]: v["label"] == v["pred"] for v in result["predictions"] if v.get("label") is not None}
-    if "per_video" in result:
-        return {v["clip_id"]: v["label"] == v["predicted"] for v in result["per_video"] if v.get("label") is not None}
+    for key, (clip, label, pred) in ROWS.items():
+        if key in result:
+            rows = result[key]
+            problem = rows_problem(rows, (clip, label, pred))
+            if problem:
+                raise MiburiError(f"{where}: '{key}' {problem}")
+            return {v[clip]: v[label] == v[pred] for v in rows if v.get(label) is not None}
     raise MiburiError(f"{where}: no per-clip results (neither 'per_video' of `gesture eval` nor 'predictions' "
                       "of `gesture idt`)")
+
+
+def rows_problem(rows, keys: tuple[str, ...]) -> str | None:
+    """What keeps `rows` from being a list of clip objects with `keys` (the first a clip id),
+    said before a hand-edited or foreign JSON surfaces as a TypeError."""
+    if not isinstance(rows, list):
+        return f"must be a list of clip objects, got {type(rows).__name__}"
+    for i, v in enumerate(rows):
+        if not isinstance(v, dict):
+            return f"must be a list of clip objects, item {i} is {type(v).__name__} {str(v)[:40]}"
+        missing = [k for k in keys if k not in v]
+        if missing:
+            return f"item {i} lacks {', '.join(map(repr, missing))}"
+        if not isinstance(v[keys[0]], str):
+            return f"item {i}: {keys[0]!r} must be a clip id (text), got {v[keys[0]]!r}"
+    return None
 
 
 def mcnemar_p(wins: int, losses: int) -> float:

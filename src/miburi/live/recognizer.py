@@ -167,7 +167,7 @@ def save_window_model(out: str | Path, net: torch.nn.Module, *, classes: Sequenc
     return out
 
 
-def _onnx_scorer(path: Path, snippets: int) -> Callable[[torch.Tensor], torch.Tensor]:
+def _onnx_scorer(path: Path, card: dict, where: Path) -> Callable[[torch.Tensor], torch.Tensor]:
     from miburi.flow.onnx_export import session as onnx_session
 
     try:
@@ -176,37 +176,101 @@ def _onnx_scorer(path: Path, snippets: int) -> Callable[[torch.Tensor], torch.Te
         raise
     except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
         raise MiburiError(f"{path}: not a loadable ONNX model ({type(exc).__name__})") from None
-    name = session.get_inputs()[0].name
+    problem = _graph_problem(session, card)
+    if problem:  # the graph's shapes are static: a card that disagrees fails in onnxruntime, on every window
+        raise MiburiError(f"{where}: {problem}")
+    name, snippets = session.get_inputs()[0].name, card["snippets"]
 
     def score(x: torch.Tensor) -> torch.Tensor:
-        if x.shape[0] != snippets:  # the graph's shapes are static
+        if x.shape[0] != snippets:
             raise MiburiError(f"{path}: exported for {snippets} snippets, given {x.shape[0]}")
         return torch.from_numpy(session.run(None, {name: x.numpy().astype(np.float32, copy=False)})[0])
 
     return score
 
 
-def _load_window(path: Path) -> SnippetRecognizer:
-    from miburi.flow.methods import load_method
+def _graph_problem(session, card: dict) -> str | None:
+    """Where the card's snippets, length, flow_size or classes contradict the graph's own shapes."""
+    (w, h), size = card["flow_size"], "x".join(map(str, card["flow_size"]))
+    expected = [("snippets", card["snippets"], card["snippets"]), ("length", card["length"], 2 * card["length"]),
+                ("flow_size", size, h), ("flow_size", size, w)]  # (field, its value, the input dimension it sets)
+    shape = list(session.get_inputs()[0].shape)
+    if len(shape) != 4:
+        return f"{WINDOW_MODEL} takes {shape}, not (snippets, 2 x length, H, W) flow stacks"
+    for (key, value, dim), got in zip(expected, shape):
+        if isinstance(got, int) and got != dim:  # a symbolic (dynamic) dimension fits any
+            return f"{key} {value} does not fit {WINDOW_MODEL}, whose input is {shape}"
+    out = session.get_outputs()[0].shape
+    if len(out) == 2 and isinstance(out[1], int) and out[1] != len(card["classes"]):
+        return f"classes has {len(card['classes'])} names, but {WINDOW_MODEL} scores {out[1]} classes"
+    return None
 
+
+def window_card_problem(card: dict) -> str | None:
+    """What makes a window card unusable, said before anything is built from it: the TSN card's
+    rule (miburi.gesture.tsn.modeldir.card_problem), so a hand-edited card is a line naming its
+    field, not a traceback, an OpenCV assertion or gigabytes allocated for a flow size."""
+    from miburi.gesture.tsn.modeldir import classes_problem, whole
+
+    if classes_problem(card["classes"]):
+        return classes_problem(card["classes"])
+    size = card["flow_size"]
+    if not (isinstance(size, list) and len(size) == 2 and all(whole(v, 8, 4096) for v in size)):
+        return f"flow_size must be [W, H] of 8..4096 px, got {size!r}"
+    for key, high in (("length", 64), ("snippets", 1000)):
+        if not whole(card[key], 1, high):
+            return f"{key} must be a whole number in 1..{high}, got {card[key]!r}"
+    flow = card.get("flow")
+    if flow is not None and not isinstance(flow, dict):
+        return f"flow must be an object (method, weights) or null, got {flow!r}"
+    for key in ("method", "weights"):
+        if (flow or {}).get(key) is not None and not isinstance(flow[key], str):
+            return f"flow.{key} must be a name, got {flow[key]!r}"
+    return None
+
+
+def read_window_card(path: Path) -> dict:
+    """DIR/recognizer.json, checked whole (`window_card_problem`) before the graph is opened."""
+    p = path / WINDOW_CARD
     try:
-        card = json.loads((path / WINDOW_CARD).read_text(encoding="utf-8"))
-        classes, (w, h) = card["classes"], card["flow_size"]
-        length, snippets = int(card["length"]), int(card["snippets"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise MiburiError(f"{path / WINDOW_CARD}: not a window-recogniser card ({exc})") from None
+        card = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise MiburiError(f"{p}: not a window-recogniser card ({exc})") from None
+    if not isinstance(card, dict):
+        raise MiburiError(f"{p}: not a window-recogniser card (a JSON object)")
     if card.get("format") == PICKLED[0] or (path / PICKLED[1]).exists():
         raise MiburiError(f"{path}: a torch.export window model ({PICKLED[1]}), which unpickles when loaded and so "
                           f"could run code from the folder; not loaded. Export it again (save_window_model writes ONNX)")
     if card.get("format") != WINDOW_FORMAT:
-        raise MiburiError(f"{path / WINDOW_CARD}: format {card.get('format')!r}, expected {WINDOW_FORMAT!r}")
-    score = _onnx_scorer(path / WINDOW_MODEL, snippets)
-    flow_card = card.get("flow") or {}
-    flow = None
-    if flow_card.get("method"):
-        weights = flow_card.get("weights")
-        flow = load_method(flow_card["method"], weights=str(path / weights) if weights else None)
-    return SnippetRecognizer(score, classes, flow_size=(int(w), int(h)), length=length, snippets=snippets, flow=flow)
+        raise MiburiError(f"{p}: format {card.get('format')!r}, expected {WINDOW_FORMAT!r}")
+    from miburi.gesture.tsn.modeldir import checked
+
+    return checked(p, card, ("classes", "flow_size", "length", "snippets"), window_card_problem)
+
+
+def _window_flow(path: Path, card: dict) -> torch.nn.Module | None:
+    """The card's flow method, with weights from the folder itself (never a file elsewhere on the
+    disk: the rule of a TSN folder, miburi.gesture.tsn.modeldir.load_flow)."""
+    from miburi.flow.methods import load_method
+
+    flow = card.get("flow") or {}
+    if not flow.get("method"):
+        return None
+    from miburi.gesture.tsn.modeldir import own_file
+
+    weights = own_file(path, flow["weights"], path / WINDOW_CARD) if flow.get("weights") else None
+    try:
+        return load_method(flow["method"], weights=str(weights) if weights else None)
+    except MiburiError as exc:
+        raise MiburiError(f"{path / WINDOW_CARD}: flow: {exc}") from None
+
+
+def _load_window(path: Path) -> SnippetRecognizer:
+    card = read_window_card(path)
+    score = _onnx_scorer(path / WINDOW_MODEL, card, path / WINDOW_CARD)
+    w, h = card["flow_size"]
+    return SnippetRecognizer(score, card["classes"], flow_size=(w, h), length=card["length"],
+                             snippets=card["snippets"], flow=_window_flow(path, card))
 
 
 def check_model_dir(path: str | Path) -> Path:

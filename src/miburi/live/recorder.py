@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from miburi.errors import MiburiError
+from miburi.utils.outputs import check_out_file
 
 from .view import ViewState, render
 
@@ -24,11 +25,17 @@ QUEUE = 256  # frames waiting to be rendered (~1 MB each at 640x480)
 FRAGMENT = 1.0  # seconds of video a kill can lose
 
 
+def check_save(path: str | os.PathLike) -> Path:
+    """--save's path, refused before the run starts rather than at its first frame or its end."""
+    path = check_out_file(path, "--save")
+    if path.suffix.lower() != ".mp4":
+        raise MiburiError(f"--save {path}: expected an .mp4 file name")
+    return path
+
+
 class Recorder:
     def __init__(self, path: str | os.PathLike, state: ViewState, *, fps: float | Callable[[], float]) -> None:
-        self.path, self.state, self.fps = Path(path), state, fps
-        if self.path.suffix.lower() != ".mp4":
-            raise MiburiError(f"--save {self.path}: expected an .mp4 file name")
+        self.path, self.state, self.fps = check_save(path), state, fps
         self.writer = None
         self.frames = 0
         self.error: BaseException | None = None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import http.server
 import json
 import socketserver
+import sys
 import threading
 
 import cv2
@@ -27,6 +28,18 @@ document.getElementById('status').textContent=JSON.stringify(s,null,1)}),1000);
 
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]")  # a page on another name is a DNS-rebinding attempt
+
+
+class _Server(socketserver.ThreadingTCPServer):
+    daemon_threads = True
+    allow_reuse_address = True
+
+    def handle_error(self, request, client_address) -> None:
+        """A viewer that closes its tab mid-response is routine, not a traceback on the robot's
+        terminal; anything else is still reported as socketserver does."""
+        if isinstance(sys.exc_info()[1], (ConnectionError, TimeoutError)):
+            return
+        super().handle_error(request, client_address)
 
 
 class WebView:
@@ -90,9 +103,7 @@ class WebView:
                     except OSError:
                         return
 
-        self.server = socketserver.ThreadingTCPServer(("127.0.0.1", port), Handler, bind_and_activate=False)
-        self.server.daemon_threads = True
-        self.server.allow_reuse_address = True
+        self.server = _Server(("127.0.0.1", port), Handler, bind_and_activate=False)
         self.server.server_bind()
         self.server.server_activate()
         self.url = f"http://127.0.0.1:{self.server.server_address[1]}/"

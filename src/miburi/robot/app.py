@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import signal
 import sys
 import threading
@@ -78,7 +79,13 @@ class LiveConfig:
         for name in ("window", "hop", "timeout", "fps", "max_latency"):
             if not getattr(self, name) > 0:  # NaN too
                 raise MiburiError(f"--{name.replace('_', '-')} must be > 0, got {getattr(self, name)}")
-        for name in ("threads", "max_frames"):
+        for name in ("window", "hop", "timeout", "fps"):  # a max latency of inf is "never stale"; these have no inf
+            if not math.isfinite(getattr(self, name)):
+                raise MiburiError(f"--{name.replace('_', '-')} must be a finite number, got {getattr(self, name)}")
+        for name in ("cooldown", "energy_on", "energy_off", "hold"):
+            if not 0 <= getattr(self, name) < math.inf:  # NaN fails every comparison
+                raise MiburiError(f"--{name.replace('_', '-')} must be a finite number >= 0, got {getattr(self, name)}")
+        for name in ("threads", "max_frames", "queue_size"):
             if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise MiburiError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if self.show is not None and not 0 <= self.show <= 65535:
@@ -91,6 +98,10 @@ class LiveConfig:
             v = getattr(self, name)
             if v is not None and not 0.0 < v <= 1.0:
                 raise MiburiError(f"--{name} is a probability in (0, 1], got {v}")
+        if self.save:
+            from miburi.live.recorder import check_save
+
+            check_save(self.save)
 
 
 def spotting_settings(args: LiveConfig, recognizer) -> dict:
@@ -180,13 +191,14 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
     spotter = Spotter(recognizer.classes, cfg)
     sinks: list = []
     closers: list = []
+    failed: set = set()  # the sinks already reported: their close (a flush of what failed) is not news
     try:
         for spec in args.sinks or ([] if extra_sinks else ["stdout"]):
             sinks.append(open_sink(spec, node=args.node, latch=args.latch, queue_size=args.queue_size,
                                    log=_log, stats=stats))
         sinks += list(extra_sinks)
         stream = open_source(args.source, realtime=args.realtime, timeout=args.timeout, fps=args.fps, stats=stats)
-        seq, failed = [0], set()
+        seq = [0]
         view = _views(args, recognizer, stats, stream, closers)
 
         def on_decision(d) -> None:
@@ -223,10 +235,7 @@ def run_live(args: LiveConfig, *, extra_sinks=(), stats=None, on_probs=None) -> 
                 ticker.stop()
     finally:
         for thing in sinks + closers:
-            try:
-                thing.close()
-            except Exception as exc:  # noqa: BLE001 - one that cannot close must not keep the others open
-                _log(f"{getattr(thing, 'name', type(thing).__name__)}: {_why(exc)} on close")
+            _close(thing, failed)
     if args.stats:
         print(f"miburi: stats: {stats.format()}", file=sys.stderr)
     return 0
@@ -265,6 +274,17 @@ def _send(sink, message: dict, stats, failed: set) -> None:
         if name not in failed:
             failed.add(name)
             _log(f"sink {name}: {_why(exc)}; the other sinks keep receiving commands")
+
+
+def _close(thing, failed: set) -> None:
+    """Close one sink or view; one that cannot must not keep the others open, and a sink whose
+    send failed is not reported again for failing to flush the same bytes."""
+    name = getattr(thing, "name", type(thing).__name__)
+    try:
+        thing.close()
+    except Exception as exc:  # noqa: BLE001 - whatever it raises, the others are closed too
+        if name not in failed:
+            _log(f"{name}: {_why(exc)} on close")
 
 
 def _both(a, b):

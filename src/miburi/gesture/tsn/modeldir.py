@@ -21,7 +21,7 @@ import torch
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path, atomic_write_text
 
-from .model import TSN
+from .model import BACKBONES, TSN
 from .rgb import RGB, field_channels, load_input
 
 FORMAT = "miburi-tsn/2"  # /2: camera-compensated input (transforms.compensate_camera); /1 models lack it
@@ -78,42 +78,61 @@ def read_card(path: str | Path) -> dict:
                           f"input pipeline would feed it other inputs (retrain it)")
     if not isinstance(card, dict) or card.get("format") != FORMAT:
         raise MiburiError(f"{p}: not a {FORMAT} model card")
-    for key in ("classes", "backbone", "segments", "length", "input_size", "flow"):
+    return checked(p, card, ("classes", "backbone", "segments", "length", "input_size", "flow"), card_problem)
+
+
+def checked(p: Path, card: dict, required: tuple[str, ...], problem) -> dict:
+    """`card` read from `p`, with every `required` key and no `problem(card)`: one line naming
+    the file and the field otherwise (window cards follow the same rule, live/recognizer.py)."""
+    for key in required:
         if key not in card:
             raise MiburiError(f"{p}: model card lacks {key!r}")
-    problem = card_problem(card)
-    if problem:
-        raise MiburiError(f"{p}: {problem}")
+    said = problem(card)
+    if said:
+        raise MiburiError(f"{p}: {said}")
     return card
 
 
-def _count(v, low: int, high: int) -> bool:
+def whole(v, low: int, high: int) -> bool:
     return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
+
+
+def classes_problem(classes) -> str | None:
+    if not isinstance(classes, list) or not all(isinstance(c, str) and c for c in classes):
+        return f"classes must be a list of names, got {classes!r}"
+    if len(classes) < 2 or len(set(classes)) != len(classes):
+        return f"classes must be 2 or more distinct names, got {classes}"
+    return None
+
+
+def own_file(d: Path, name: str, card: Path) -> Path:
+    """A file a card names, inside its own folder: a card never points elsewhere on the disk."""
+    f = (d / str(name)).resolve()
+    if d.resolve() not in f.parents:
+        raise MiburiError(f"{card}: flow.weights {name!r} points outside the model folder")
+    return f
 
 
 def card_problem(card: dict) -> str | None:
     """What makes a card unusable, said before anything is built from it (a hand-edited or
     corrupted card must not surface as a shape error deep in torch or OpenCV)."""
-    classes = card["classes"]
-    if not isinstance(classes, list) or not all(isinstance(c, str) and c for c in classes):
-        return f"classes must be a list of names, got {classes!r}"
-    if len(classes) < 2 or len(set(classes)) != len(classes):
-        return f"classes must be 2 or more distinct names, got {classes}"
-    if not isinstance(card["backbone"], str):
-        return f"backbone must be a name, got {card['backbone']!r}"
+    if classes_problem(card["classes"]):
+        return classes_problem(card["classes"])
+    if not isinstance(card["backbone"], str) or card["backbone"] not in BACKBONES:
+        return f"backbone must be one of {', '.join(BACKBONES)}, got {card['backbone']!r}"
     for key, high in (("segments", 64), ("length", 64), ("input_size", 1024)):
-        if not _count(card[key], 1, high):
+        if not whole(card[key], 1, high):
             return f"{key} must be a whole number in 1..{high}, got {card[key]!r}"
-    if "test_snippets" in card and not _count(card["test_snippets"], 1, 1000):
+    if "test_snippets" in card and not whole(card["test_snippets"], 1, 1000):
         return f"test_snippets must be a whole number in 1..1000, got {card['test_snippets']!r}"
     flow = card["flow"]
     if not isinstance(flow, dict) or not isinstance(flow.get("method"), str):
         return f"flow must be an object naming its method, got {flow!r}"
     size = flow.get("size")
-    if not (isinstance(size, list) and len(size) == 2 and all(_count(v, 8, 4096) for v in size)):
+    if not (isinstance(size, list) and len(size) == 2 and all(whole(v, 8, 4096) for v in size)):
         return f"flow.size must be [W, H] of 8..4096 px, got {size!r}"
     pool = flow.get("pool", 1)
-    if not (pool is None or _count(pool, 1, 16)) or size[0] % (pool or 1) or size[1] % (pool or 1):
+    if not (pool is None or whole(pool, 1, 16)) or size[0] % (pool or 1) or size[1] % (pool or 1):
         return f"flow.pool must be a whole number in 1..16 dividing flow.size {size}, got {pool!r}"
     return None
 
@@ -145,9 +164,7 @@ def load_flow(path: str | Path, card: dict | None = None) -> torch.nn.Module:
     flow = card["flow"]
     pool = int(flow.get("pool") or 1)
     if flow.get("weights"):
-        weights = (d / str(flow["weights"])).resolve()
-        if d.resolve() not in weights.parents:  # a card names its own files, never one elsewhere on the disk
-            raise MiburiError(f"{d / 'card.json'}: flow.weights {flow['weights']!r} points outside the model folder")
+        weights = own_file(d, flow["weights"], d / CARD)
         return load_input(flow["method"], weights=str(weights), pool=pool)
     check_deployable(d, card)  # never an untrained network in place of the trained one
     return load_input(flow["method"], pool=pool)
