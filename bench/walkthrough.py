@@ -153,7 +153,7 @@ def run_all(threads: int, *, resume: bool = False) -> dict:
 
     recipe = ["--segments", "7", "--length", "10", "--dropout", "0.2", "--optimizer", "adam", "--epochs", "40"]
     results = {}
-    for name, init in (("model", ["--init", "models/gesture/members/0"]), ("scratch", [])):
+    for name, init in (("model", ["--init", "models/gesture_fusion/members/0"]), ("scratch", [])):
         train = ["gesture", "train", "--dataset", f"miburi:{W}/ours:train@users={HELD_OUT}", "--flow",
                  f"cache:{W}/flow", *init, *recipe, "--out", f"{W}/{name}", "--quiet"]
         report = w / f"eval_{name}.json"

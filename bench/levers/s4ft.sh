@@ -8,7 +8,7 @@ for m in 0 1; do
   [ -f $out/card.json ] && continue
   res=""; [ -d $out/train ] && res="--resume"
   .venv/bin/miburi gesture train --dataset miburi:data/miburi_v2_320:train --flow cache:data/cache_v2/dis-medium-s4-320p2 \
-    --segments 7 --length 10 --dropout 0.2 --optimizer adam --epochs 40 --lr 3e-4 --init models/gesture/members/$m \
+    --segments 7 --length 10 --dropout 0.2 --optimizer adam --epochs 40 --lr 3e-4 --init models/gesture_fusion/members/$m \
     --out $out --quiet $res
 done
 echo done

@@ -3,8 +3,8 @@
 and 15, each with flow over the whole
 frame and over the columns the centre crop reads (the recognizer's default since session 16),
 timed alternately in one run on the bench's clip (2 torch threads, as `miburi bench`). "shipped" is
-models/gesture: the session-12 fusion when the records in docs/records/recognizer/s4ft/ were made
-(member 1 alone replaced it in session 16). Usage:
+the session-12 fusion, models/gesture when the records in docs/records/recognizer/s4ft/ were made,
+models/gesture_fusion since member 1 alone replaced it in session 17 (ship_time.py times the two). Usage:
     .venv/bin/python bench/levers/s4ft_time.py [--repeats 5] [--out docs/records/recognizer/s4ft/timing_columns.json]
 """
 
@@ -24,13 +24,11 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default="docs/records/recognizer/s4ft/timing_columns.json")
     a = p.parse_args(argv)
-    from miburi.flow.train.export import machine_description
     from miburi.gesture.tsn.opening import open_recognizer
     from miburi.perf.recognition import bench_clip
-    from miburi.utils.atomic import atomic_write_text
 
     clip = bench_clip()
-    shipped, s4ft = REPO / "models" / "gesture", REPO / "runs" / "lever" / "fusion-s4ft"
+    shipped, s4ft = REPO / "models" / "gesture_fusion", REPO / "runs" / "lever" / "fusion-s4ft"
     setups = {}
     for where, kw in (("whole frame", {"flow_margin": None}), ("crop columns", {})):
         setups[f"shipped, dis-medium, 25 snippets, {where}"] = open_recognizer(shipped, snippets=25, **kw)
@@ -39,20 +37,30 @@ def main(argv=None) -> int:
         for n in (25, 15):  # one member alone: half the TSN's time
             setups[f"s4ft member 1, dis-medium-s4, {n} snippets, {where}"] = open_recognizer(
                 REPO / "runs" / "lever" / "s4ft-m1", snippets=n, **kw)
+    alternate(setups, clip, a.repeats, REPO / a.out)
+    return 0
+
+
+def alternate(setups: dict, clip, repeats: int, out: Path) -> dict:
+    """Each recognizer timed on `clip` in turn, `repeats` rounds (medians written to `out`): the
+    setups share every hour of the host's speed, so their ratios hold."""
+    from miburi.flow.train.export import machine_description
+    from miburi.utils.atomic import atomic_write_text
+
     times = {k: [] for k in setups}
     for rec in setups.values():
         rec.predict(clip)  # warm-up
-    for _ in range(a.repeats):
+    for _ in range(repeats):
         for k, rec in setups.items():
             rec.predict(clip)
             times[k].append(rec.last_timing)
-    out = {"clip": f"{clip.shape[2]}x{clip.shape[1]}, {clip.shape[0]} frames", "machine": machine_description(),
-           "repeats": a.repeats, "setups": {k: {f: round(statistics.median(t[f] for t in v), 4)
-                                                for f in ("total", "resize", "flow", "tsn")} for k, v in times.items()}}
-    atomic_write_text(REPO / a.out, json.dumps(out, indent=1) + "\n")
-    for k, v in out["setups"].items():
+    res = {"clip": f"{clip.shape[2]}x{clip.shape[1]}, {clip.shape[0]} frames", "machine": machine_description(),
+           "repeats": repeats, "setups": {k: {f: round(statistics.median(t[f] for t in v), 4)
+                                              for f in ("total", "resize", "flow", "tsn")} for k, v in times.items()}}
+    atomic_write_text(out, json.dumps(res, indent=1) + "\n")
+    for k, v in res["setups"].items():
         print(f"{k}: {v['total']:.3f} s (flow {v['flow']:.3f}, TSN {v['tsn']:.3f}, resize {v['resize']:.3f})")
-    return 0
+    return res
 
 
 if __name__ == "__main__":

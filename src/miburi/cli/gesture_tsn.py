@@ -46,7 +46,7 @@ _TRAIN_FLAGS = [
     ("--init", "init", dict(metavar="DIR", help="start from this trained model folder's TSN weights (e.g. to "
                                                 "fine-tune a fixed-flow model end to end); a model of other "
                                                 "classes gives its backbone and a new classifier (your own "
-                                                "vocabulary from models/gesture/members/0)")),
+                                                "vocabulary from models/gesture)")),
     ("--rgb-weights", "rgb_weights", dict(metavar="F", help="RGB-trained backbone (e.g. ImageNet BN-Inception) "
                                                             "for cross-modality initialisation")),
     ("--partial-bn", "partial_bn", dict(choices=["auto", "on", "off"],
