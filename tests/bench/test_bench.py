@@ -1,6 +1,7 @@
 """`miburi bench` end to end at toy settings: every installed section reports its keys."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -9,6 +10,8 @@ from miburi.errors import MiburiError
 from miburi.flow.precision import cpu_has_bf16
 from miburi.perf import sections as sec
 from miburi.perf.timing import measure
+
+REPO = Path(__file__).resolve().parents[2]
 
 TINY = ["bench", "--models", "flownets@0.25", "--deployed", "flownets@0.25", "--zoo", "spynet@0.25", "--sizes", "96x64",
         "--configs", "fp32:eager,bf16:eager", "--classical", "dis-ultrafast", "--train-size", "96x64",
@@ -224,12 +227,16 @@ def test_bf16_rows_become_fp32_rows_on_a_cpu_without_bf16_units(monkeypatch):
     assert _cpu_configs(both) == both
 
 
-def test_tsn_runtime_times_every_member_and_checks_each_runtime_against_torch(tmp_path):
+def test_tsn_runtime_times_every_member_and_checks_each_runtime_against_torch(tmp_path, monkeypatch):
+    models = tmp_path / "models"  # the fusion as the shipped model: every member must be timed
+    models.mkdir()
+    (models / "gesture").symlink_to(REPO / "models" / "gesture_fusion")
+    monkeypatch.setenv("MIBURI_MODELS", str(models))
     out = tmp_path / "b.json"
     assert main(["bench", "--sections", "tsn_runtime", "--repeats", "1", "--warmup", "0", "--json", str(out),
                  "--md", str(tmp_path / "b.md")]) == 0
     rows = json.loads(out.read_text())["tsn_runtime"]
     timed = [r for r in rows if "ms_per_clip" in r]
     assert [r["backend"] for r in timed][:2] == ["torch (channels-last)", "onnxruntime"]
-    assert timed[0]["members"] == 2 and timed[0]["vs_torch"] == 1.0  # the shipped fusion's two members
+    assert timed[0]["members"] == 2 and timed[0]["vs_torch"] == 1.0  # the fusion's two members
     assert max(r["max_abs_diff"] for r in timed) < 1e-3
