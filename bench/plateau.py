@@ -138,10 +138,17 @@ def _left(step, points) -> str:
     return f"{step}" if step is not None else f"not in {max(points)}" if points else "–"
 
 
+def reported(a) -> list[str]:
+    """--models, then every other network with a run in the records: a run of one network (an
+    ablation beside the study's five) never drops the others' rows from the table."""
+    recorded = sorted({d.name.split("-", 1)[0] for d in (REPO / a.records).glob("*-*") if d.is_dir()})
+    return list(dict.fromkeys([*a.models.split(","), *recorded]))
+
+
 def report(a) -> str:
     zero = json.loads((REPO / a.study_records / "eval" / "zero.json").read_text())["Chairs-synth test"]
     rows, curves = [], {}
-    for m in a.models.split(","):
+    for m in reported(a):
         before = val_curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or val_curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
         for tag, (what, _) in VARIANTS.items():

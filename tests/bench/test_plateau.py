@@ -31,3 +31,9 @@ def test_report_counts_the_first_validation_five_percent_below_zero_flow(tmp_pat
     assert "5.20 at 1000" in rows["flownets"]
     assert "not in 2000" in rows["attflownext32"] and "| not in 500 |" in rows["attflownext32"]
     assert (tmp_path / "docs" / "p.png").stat().st_size > 1000 and "![plateau curves](p.png)" in text
+    write_log(records / "flownetres-flownet", {250: 6.0, 500: 5.5})  # an ablation run of another network
+    a = plateau.parse_args(["--study-records", str(study), "--records", str(records), "--models", "flownetres",
+                            "--plot", "docs/p.png", "--results", "docs/results.md"])
+    rows = [line.split("|")[1].strip() for line in plateau.report(a).splitlines()
+            if line.startswith("| ") and "network" not in line]
+    assert rows == ["flownetres", "attflownext32", "flownets"]  # a run of one keeps the others' rows
