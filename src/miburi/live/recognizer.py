@@ -212,8 +212,8 @@ def window_card_problem(card: dict) -> str | None:
     field, not a traceback, an OpenCV assertion or gigabytes allocated for a flow size."""
     from miburi.gesture.tsn.modeldir import classes_problem, whole
 
-    if classes_problem(card["classes"]):
-        return classes_problem(card["classes"])
+    if said := classes_problem(card["classes"]):
+        return said
     size = card["flow_size"]
     if not (isinstance(size, list) and len(size) == 2 and all(whole(v, 8, 4096) for v in size)):
         return f"flow_size must be [W, H] of 8..4096 px, got {size!r}"

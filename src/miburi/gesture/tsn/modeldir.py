@@ -116,8 +116,8 @@ def own_file(d: Path, name: str, card: Path) -> Path:
 def card_problem(card: dict) -> str | None:
     """What makes a card unusable, said before anything is built from it (a hand-edited or
     corrupted card must not surface as a shape error deep in torch or OpenCV)."""
-    if classes_problem(card["classes"]):
-        return classes_problem(card["classes"])
+    if said := classes_problem(card["classes"]):
+        return said
     if not isinstance(card["backbone"], str) or card["backbone"] not in BACKBONES:
         return f"backbone must be one of {', '.join(BACKBONES)}, got {card['backbone']!r}"
     for key, high in (("segments", 64), ("length", 64), ("input_size", 1024)):
