@@ -8,21 +8,4 @@
 #       --pool 2 --format npy --out data/cache_v2/dis-medium-s4-320p2_s100
 set -e
 cd "$(dirname "$0")/../.."
-export OMP_NUM_THREADS=1
-F=runs/ship/s4ft-m1 E=runs/ship/eval-s4ft-m1 C=data/cache_v2/dis-medium-s4-320p2
-mkdir -p $E
-if [ ! -f $F/card.json ]; then
-  rm -rf $F.tmp; mkdir -p $F.tmp; cp runs/lever/s4ft-m1/card.json runs/lever/s4ft-m1/model.safetensors $F.tmp/; mv $F.tmp $F
-fi
-[ -f $F/familiar.safetensors ] || .venv/bin/miburi gesture familiar --model $F --quiet \
-  --fit miburi:data/miburi_v2_320:train --fit-cache $C --fit miburi:data/miburi_v2_320_seed100:all --fit-cache ${C}_s100 \
-  --calibrate miburi:data/miburi_v2_320_seed2:all --calibrate-cache ${C}_seed2
-[ -f docs/records/spotting/s4ft-m1.json ] || .venv/bin/python bench/spotting_study.py --model $F
-.venv/bin/python bench/spotting_study.py --tune $F --write
-for s in test:miburi:data/miburi_v2_320:test unseen:miburi:data/miburi_v2_320_seed1:all; do
-  [ -f $E/${s%%:*}.json ] || .venv/bin/miburi gesture eval --checkpoint $F --dataset ${s#*:} --json $E/${s%%:*}.json \
-    --confusion $E/${s%%:*}.png --quiet
-done
-[ -f $E/train.json ] || .venv/bin/miburi gesture eval --checkpoint $F --dataset miburi:data/miburi_v2_320:train \
-  --flow-cache $C --json $E/train.json --quiet
-echo "ready: .venv/bin/python bench/ship_gesture_model.py --model $F --test $E/test.json --unseen $E/unseen.json --train-eval $E/train.json"
+exec bench/levers/ship_steps.sh runs/lever/s4ft-m1 s4ft-m1 data/cache_v2/dis-medium-s4-320p2

@@ -15,7 +15,7 @@ from miburi.flow.warp import backward_warp
 H, W = 96, 128
 SHIFTS = [(2.0, -1.0), (-1.0, 1.5)]  # (u, v) per batch element, pixels
 EPE_LIMIT = {"tvl1": 0.5, "tvl1-fast": 0.5, "farneback": 0.5, "dis-medium": 0.5, "dis-fast": 1.0, "dis-ultrafast": 1.0,
-             "dis-medium-novr": 1.0, "dis-medium-s4": 1.0}
+             "dis-medium-novr": 1.0, "dis-medium-s4": 1.0, "dis-medium-s5": 1.0, "dis-medium-s6": 1.0}
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def pair():
 def test_registry():
     names = list_classical()
     assert names == ["tvl1", "tvl1-fast", "farneback", "dis-ultrafast", "dis-fast", "dis-medium", "dis-medium-novr",
-                     "dis-medium-s4", "zero"]
+                     "dis-medium-s4", "dis-medium-s5", "dis-medium-s6", "zero"]
     with pytest.raises(MiburiError) as ei:
         create_classical("raft")
     assert "raft" in str(ei.value) and all(n in str(ei.value) for n in names)
@@ -107,5 +107,6 @@ def test_dis_variants_are_their_own_solvers(pair):
     medium = create_classical("dis-medium")(img1, img2)["flow"]
     novr = create_classical("dis-medium-novr")(img1, img2)["flow"]
     s4 = create_classical("dis-medium-s4")(img1, img2)["flow"]
-    assert not torch.equal(novr, medium) and not torch.equal(s4, novr)
+    s6 = create_classical("dis-medium-s6")(img1, img2)["flow"]
+    assert not torch.equal(novr, medium) and not torch.equal(s4, novr) and not torch.equal(s6, s4)
     assert torch.equal(create_classical("dis-medium")(img1, img2)["flow"], medium)

@@ -27,11 +27,13 @@ _DIS_PRESETS = {
     "dis-ultrafast": (cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST, {}),
     "dis-fast": (cv2.DISOPTICAL_FLOW_PRESET_FAST, {}),
     "dis-medium": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {}),
-    # DIS-medium's patch search without its variational refinement, and with sparser patches too:
-    # the cheaper points between medium and fast for the per-clip budget (timed and scored in
-    # docs/performance.md)
+    # DIS-medium's patch search without its variational refinement, and with sparser patches too
+    # (patch stride 4-6 of the 8 px patches: the cost falls with the patch count): the cheaper points
+    # between medium and fast for the per-clip budget (timed and scored in docs/performance.md)
     "dis-medium-novr": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0}),
     "dis-medium-s4": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0, "PatchStride": 4}),
+    "dis-medium-s5": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0, "PatchStride": 5}),
+    "dis-medium-s6": (cv2.DISOPTICAL_FLOW_PRESET_MEDIUM, {"VariationalRefinementIterations": 0, "PatchStride": 6}),
 }
 
 
