@@ -65,8 +65,11 @@ def pair_flow(method: torch.nn.Module, frames: np.ndarray, starts, *, batch: int
     grey = {int(i): cv2.cvtColor(np.ascontiguousarray(frames[i]), cv2.COLOR_RGB2GRAY) for i in used}
     n = workers or default_workers()
 
-    def solve(s: int) -> np.ndarray:
-        return solve_pair(classical, grey[s], grey[s + 1])
+    def solve(s: int) -> torch.Tensor:
+        # pooled here, per pair on its worker: the whole clip's full-size fields stacked, transposed
+        # and pooled at once were ~0.09 s of memory traffic per 4 s clip (a fifth of its time)
+        field = torch.from_numpy(solve_pair(classical, grey[s], grey[s + 1])).permute(2, 0, 1).contiguous()
+        return pool_flow(field[None], factor)[0]
 
     with classical.cv2_threads():
         if n > 1 and starts.size > 1:
@@ -74,5 +77,4 @@ def pair_flow(method: torch.nn.Module, frames: np.ndarray, starts, *, batch: int
                 fields = list(pool.map(solve, starts.tolist()))
         else:
             fields = [solve(s) for s in starts.tolist()]
-    flow = torch.from_numpy(np.stack(fields).astype(np.float32, copy=False)).permute(0, 3, 1, 2).contiguous()
-    return pool_flow(flow, factor).to(device)
+    return torch.stack(fields).float().to(device)
