@@ -8,6 +8,7 @@ rerun of them at the same 250-step resolution with --before. A network has left 
 the first validation 5 % below zero flow's EPE. Resumable (each run continues its checkpoint);
 the records go to docs/records/plateau/ and the report to docs/results.md. Usage:
     nice -n 10 .venv/bin/python bench/plateau.py --threads 1 [--stop-at 2000] [--mean-loss] [--bn0] [--before] [--report-only]
+        [--variants flownet-gw4,flownet-plain --only-variants]  (architecture options: 4 channels per group, plain conv1)
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ def parse_args(argv=None):
                    help="also the flownet init with --loss-reduction mean (every scale by its weight: coarse first)")
     p.add_argument("--bn0", action="store_true",
                    help="also --weight-init flownet-bn0 (residual blocks start as their shortcut; block networks)")
+    p.add_argument("--variants", default="",
+                   help="also these run tags (comma list of VARIANTS: flownet-gw4, flownet-plain, ...)")
+    p.add_argument("--only-variants", action="store_true", help="skip the plain flownet-init run of each network")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
@@ -53,7 +57,11 @@ def parse_args(argv=None):
 # run tag -> (its label in the report, the init and recipe flags it trains with)
 VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-mean": (" (mean loss)", ["--weight-init", "flownet", "--loss-reduction", "mean"]),
-            "flownet-bn0": (" (bn0)", ["--weight-init", "flownet-bn0"])}
+            "flownet-bn0": (" (bn0)", ["--weight-init", "flownet-bn0"]),
+            "flownet-gw4": (" (4 ch/group)", ["--weight-init", "flownet", "--group-width", "4"]),
+            "flownet-plain": (" (plain conv1)", ["--weight-init", "flownet", "--stem", "plain"]),
+            "flownet-gw4-plain": (" (plain conv1, 4 ch/group)",
+                                  ["--weight-init", "flownet", "--stem", "plain", "--group-width", "4"])}
 
 
 def run(a, model: str, init: str) -> None:
@@ -211,8 +219,15 @@ def main(argv=None) -> int:
         return 0
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)  # every miburi stage inherits it
+        extra = [v for v in a.variants.split(",") if v]
+        unknown = [v for v in extra if v not in VARIANTS]
+        if unknown:
+            raise SystemExit(f"unknown --variants {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
         for m in a.models.split(","):
-            run(a, m, "flownet")
+            if not a.only_variants:
+                run(a, m, "flownet")
+            for v in extra:
+                run(a, m, v)
             if a.mean_loss:
                 run(a, m, "flownet-mean")
             if a.bn0 and m != "flownets":  # FlowNetS has no residual blocks

@@ -45,3 +45,29 @@ def test_strided_pointwise_is_the_strided_conv(groups):
     (ga,) = torch.autograd.grad(y_ours, x, g)
     (gb,) = torch.autograd.grad(y_ref, x, g)
     torch.testing.assert_close(ga, gb)
+
+
+def test_group_width_keeps_channels_per_group_and_plain_stem_keeps_flownets_conv1():
+    from miburi.errors import MiburiError
+    from miburi.flow.models import create_model
+
+    default = create_model("flownext32", width=0.25)
+    assert default.arch == {} and default.encoder.conv1.body[1][0].groups == 8  # 8 channels, depthwise
+    wide = create_model("flownext32", width=0.25, group_width=4)
+    assert wide.arch == {"group_width": 4}
+    for name in ("conv1", "conv2", "conv6_1"):
+        conv = getattr(wide.encoder, name).body[1][0]
+        assert conv.in_channels // conv.groups >= 4 and conv.groups <= 32, (name, conv)
+    plain = create_model("flownext32", width=0.25, stem="plain")
+    conv1 = plain.encoder.conv1[0]
+    assert plain.arch == {"stem": "plain"} and (conv1.in_channels, conv1.groups, conv1.kernel_size) == (6, 1, (7, 7))
+    out = plain(torch.rand(1, 3, 64, 96), torch.rand(1, 3, 64, 96))
+    assert out["flow"].shape == (1, 2, 64, 96)
+    for bad, msg in ((dict(group_width=0), "positive integer"), (dict(stem="x"), "unknown stem"),
+                     (dict(depth=3), "unknown architecture option")):
+        with pytest.raises(MiburiError, match=msg):
+            create_model("flownext32", width=0.25, **bad)
+    with pytest.raises(MiburiError, match="grouped blocks"):
+        create_model("flownets", width=0.25, group_width=4)
+    with pytest.raises(MiburiError, match="takes no architecture options"):
+        create_model("flownetc", width=0.25, stem="plain")

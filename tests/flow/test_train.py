@@ -130,6 +130,31 @@ def test_loss_reduction_mean_trains_and_is_recorded(chairs, tmp_path):
     assert card["loss_reduction"] == "mean" and card["steps"] == 2
 
 
+def test_architecture_options_train_go_in_the_card_and_rebuild_the_model(chairs, tmp_path, capsys):
+    out = tmp_path / "gw"
+    base = ["flow", "train", "--out", str(out), "--quiet"]
+    assert main([*base, "--model", "flownext32", "--width", "0.25", "--group-width", "4", "--stem", "plain",
+                 "--dataset", f"chairs:{chairs}:train", "--steps", "4", "--stop-at", "2", "--batch", "2",
+                 "--crop", "64x96", "--augment", "none", "--workers", "0"]) == 0
+    card = json.loads((out / "model.json").read_text())
+    assert card["arch"] == {"group_width": 4, "stem": "plain"}
+    net = load_method(weights=str(out / "model.safetensors"))  # the card alone rebuilds it
+    assert net.arch == card["arch"] and net.encoder.conv1[0].kernel_size == (7, 7)
+    assert main([*base, "--resume", "--group-width", "8"]) == 2
+    assert "group_width=4" in capsys.readouterr().err
+    assert main([*base, "--resume"]) == 0
+    assert json.loads((out / "model.json").read_text())["steps"] == 4
+    tuned = tmp_path / "tuned"  # --init alone: the weights' card gives the network and its options
+    assert main(["flow", "train", "--out", str(tuned), "--quiet", "--init", str(out / "model.safetensors"),
+                 "--dataset", f"chairs:{chairs}:train", "--steps", "1", "--batch", "2", "--crop", "64x96",
+                 "--augment", "none", "--workers", "0"]) == 0
+    assert json.loads((tuned / "model.json").read_text())["arch"] == card["arch"]
+    (tmp_path / "bad.json").write_text(json.dumps({**card, "arch": {"stem": "spiral"}}))
+    (tmp_path / "bad.safetensors").write_bytes((out / "model.safetensors").read_bytes())
+    with pytest.raises(MiburiError, match="unknown stem"):
+        load_method(weights=str(tmp_path / "bad.safetensors"))
+
+
 def test_init_fine_tunes_from_weights_whose_card_names_the_network(trained, chairs, tmp_path, capsys):
     from miburi.flow.models import create_model
 

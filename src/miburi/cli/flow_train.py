@@ -15,6 +15,12 @@ from miburi.utils.outputs import check_out_dir, check_out_file
 _TRAIN_FLAGS = [
     ("--model", "model", dict(help="network to train (see `miburi flow models`)")),
     ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
+    ("--stem", "stem", dict(choices=["block", "plain"],
+                            help="conv1 as the encoder's block (default, the study's networks) or FlowNetS's plain "
+                                 "7x7 conv, as ImageNet ResNeXts start (docs/results.md, the plateau)")),
+    ("--group-width", "group_width", dict(type=positive_int,
+                                          help="NeXt blocks: at least N channels per group (ResNeXt's '4d'; default 1: "
+                                               "32 groups, depthwise in the narrow first stages)")),
     ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
                                                           "gestures:); their card sets --model and --width")),
     ("--weight-init", "weight_init", dict(choices=list(INITS),
@@ -115,6 +121,9 @@ def _model_of_init(args) -> None:
     for dest in ("model", "width"):
         if getattr(args, dest) is None and card.get(dest) is not None:
             setattr(args, dest, card[dest])
+    for dest, value in (card.get("arch") or {}).items():
+        if dest in ("stem", "group_width") and getattr(args, dest) is None:
+            setattr(args, dest, value)
 
 
 def cmd_export(args) -> int:

@@ -46,7 +46,10 @@ def load_method(name: str | None = None, *, weights: str | None = None, width: f
         width = card.get("width") if card.get("width") is not None else 1.0
     if key not in list_models():
         raise MiburiError(f"unknown flow method {name!r}; known: {', '.join(list_methods())}")
-    model = create_model(key, width=width)
+    arch = card.get("arch") or {}
+    if not isinstance(arch, dict):
+        raise MiburiError(f"{weights}: the card's \"arch\" must be an object of architecture options, got {arch!r}")
+    model = create_model(key, width=width, **arch)
     if weights:
         load_into(model, weights)
     model.card, model.weights_file = card, weights

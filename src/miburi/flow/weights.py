@@ -37,13 +37,17 @@ def read_card(weights: str | Path) -> dict:
     return card
 
 
-def check_card(card: dict, *, model: str, width: float | None, where: str | Path, what: str = "weights") -> None:
+def check_card(card: dict, *, model: str, width: float | None, where: str | Path, what: str = "weights",
+               arch: dict | None = None) -> None:
     """A card that names another network or width than the caller's is an error, not a silent
     mismatch; a card without those keys (or no card) leaves the state dict's keys to decide."""
     if card.get("model") and card["model"] != model.lower():  # registry names are lower case
         raise MiburiError(f"{where}: {what} are for {card['model']!r}, not {model!r}")
     if width is not None and card.get("width") is not None and float(card["width"]) != float(width):
         raise MiburiError(f"{where}: {what} are for width {card['width']}, not {width}")
+    if arch is not None and dict(card.get("arch") or {}) != dict(arch):
+        raise MiburiError(f"{where}: {what} are for architecture options {card.get('arch') or 'default'}, "
+                          f"not {arch or 'default'}")
 
 
 def save_weights(model: nn.Module, path: str | Path, card: dict) -> None:

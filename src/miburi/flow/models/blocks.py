@@ -63,9 +63,10 @@ class ResBlock(nn.Module):
         return self.act(self.body(x) + self.shortcut(x))
 
 
-def _groups(channels: int, cardinality: int) -> int:
-    """Largest group count <= cardinality dividing channels (narrow variants keep the design)."""
-    g = min(cardinality, channels)
+def _groups(channels: int, cardinality: int, group_width: int = 1) -> int:
+    """Largest group count <= cardinality dividing channels, with at least `group_width` channels
+    per group where the bottleneck has them (1: narrow variants keep the cardinality)."""
+    g = max(1, min(cardinality, channels // group_width))
     while channels % g:
         g -= 1
     return g
@@ -75,15 +76,18 @@ class NeXtBlock(nn.Module):
     """ResNeXt bottleneck: 1x1 reduce, grouped kxk (cardinality paths), 1x1 expand, residual.
 
     "32x4d" uses a bottleneck half as wide as the output, "64x4d" one as wide as the output,
-    as in ResNeXt-50 32x4d and ResNeXt-101 64x4d.
+    as in ResNeXt-50 32x4d and ResNeXt-101 64x4d. FlowNet's stages are narrower than ResNeXt's, so
+    with 32 paths the first ones are depthwise; `group_width` keeps that many channels per path
+    instead (ResNeXt's "4d"), fewer paths where the bottleneck is narrow.
     """
 
-    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, cardinality: int = 32) -> None:
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, cardinality: int = 32,
+                 group_width: int = 1) -> None:
         super().__init__()
         mid = cout // 2 if cardinality <= 32 else cout
         self.body = nn.Sequential(
             _cbr(cin, mid, 1),
-            _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality)),
+            _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality, group_width)),
             _cbr(mid, cout, 1, act=False),
         )
         tag(self.body[-1][1], RESIDUAL_END)
@@ -128,7 +132,14 @@ BLOCKS = {
 }
 
 
-def make_block(kind: str, cin: int, cout: int, *, kernel: int, stride: int) -> nn.Module:
+GROUPED = ("next32", "next64")
+
+
+def make_block(kind: str, cin: int, cout: int, *, kernel: int, stride: int, group_width: int = 1) -> nn.Module:
     if kind not in BLOCKS:
         raise ValueError(f"unknown block type {kind!r}; known: {', '.join(BLOCKS)}")
+    if group_width != 1:
+        if kind not in GROUPED:
+            raise ValueError(f"group_width applies to grouped blocks ({', '.join(GROUPED)}), not {kind!r}")
+        return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride, group_width=group_width)
     return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride)

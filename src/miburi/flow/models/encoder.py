@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
-from .blocks import make_block
+from .blocks import PlainBlock, make_block
 from .layers import scaled
 
 # name, out channels, kernel, stride -- FlowNetS's conv1 ... conv6_1.
@@ -26,14 +26,27 @@ STAGES = (
 SKIPS = ("conv1", "conv2", "conv3_1", "conv4_1", "conv5_1", "conv6_1")
 
 
+STEMS = ("block", "plain")
+
+
 class Encoder(nn.Module):
-    def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6) -> None:
+    """`stem="plain"` keeps FlowNetS's conv1 (ImageNet ResNets and ResNeXts start with a plain
+    7x7 conv too): full filters over both frames where motion is first seen."""
+
+    def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6, stem: str = "block",
+                 group_width: int = 1) -> None:
         super().__init__()
+        if stem not in STEMS:
+            raise ValueError(f"unknown stem {stem!r}; known: {', '.join(STEMS)}")
         self.channels: dict[str, int] = {}
         cin = in_channels
         for name, cout, kernel, stride in STAGES:
             cout = scaled(cout, width)
-            self.add_module(name, make_block(block, cin, cout, kernel=kernel, stride=stride))
+            if name == "conv1" and stem == "plain":
+                layer = PlainBlock(cin, cout, kernel=kernel, stride=stride)
+            else:
+                layer = make_block(block, cin, cout, kernel=kernel, stride=stride, group_width=group_width)
+            self.add_module(name, layer)
             self.channels[name] = cin = cout
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -19,19 +19,27 @@ from .layers import Padder, check_pair
 from .registry import ModelInfo, register_model
 
 DIV_FLOW = 20.0
+# Architecture options beyond (block, head), off by default so every stored network loads as
+# trained; a model built with others carries them in `model.arch` (saved in checkpoints and cards).
+ARCH_DEFAULTS = {"stem": "block", "group_width": 1}
 HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid": (MidHead, False, True), "attmid": (MidHead, True, True)}
 
 
 class FlowNet(nn.Module):
     """Encoder + head. Input RGB in [0,1]; FlowNet's own normalisation (x - 0.5) is applied here."""
 
-    def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet") -> None:
+    def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet", stem: str = "block",
+                 group_width: int = 1) -> None:
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
+        if isinstance(group_width, bool) or not isinstance(group_width, int) or group_width < 1:
+            raise ValueError(f"group_width must be a positive integer, got {group_width!r}")
         head_cls, attention, full_res = HEADS[head]
         self.block, self.head_kind = block, head
-        self.encoder = Encoder(block=block, width=width)
+        given = {"stem": stem, "group_width": group_width}
+        self.arch = {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
+        self.encoder = Encoder(block=block, width=width, stem=stem, group_width=group_width)
         self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
         init_weights(self, init)
 
@@ -69,8 +77,11 @@ def _register(name: str, block: str, head: str) -> None:
         prefix = {"base": "", "att": "Att", "mid": "Mid", "attmid": "AttMid"}[head]
         paper_name = f"{prefix}Flow{_BLOCK_NAMES[block]}"
 
-    def build(*, width: float = 1.0, init: str = "flownet") -> FlowNet:
-        return FlowNet(block=block, head=head, width=width, init=init)
+    def build(*, width: float = 1.0, init: str = "flownet", **arch) -> FlowNet:
+        unknown = set(arch) - set(ARCH_DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown architecture option(s) {', '.join(sorted(unknown))}; known: {', '.join(ARCH_DEFAULTS)}")
+        return FlowNet(block=block, head=head, width=width, init=init, **arch)
 
     build.__doc__ = f"{paper_name}: {block} encoder blocks, {head} head."
     register_model(ModelInfo(name, build, paper_name, params, seconds, chairs, tags=(block, head)))

@@ -46,7 +46,11 @@ MAX_WIDTH = 2.0
 
 
 def create_model(name: str, width: float = 1.0, **kwargs) -> nn.Module:
-    """Build a registered network; `width` scales every channel count (1.0 = the paper's size)."""
+    """Build a registered network; `width` scales every channel count (1.0 = the paper's size).
+
+    Other keywords: `init` (flow.models.init) and the FlowNet family's architecture options
+    (flownet.ARCH_DEFAULTS), which the built model lists in `model.arch` when not the defaults.
+    """
     info = model_info(name)
     try:
         width = float(width)
@@ -55,7 +59,16 @@ def create_model(name: str, width: float = 1.0, **kwargs) -> nn.Module:
     if not width > 0 or width > MAX_WIDTH:
         raise MiburiError(f"width must be in (0, {MAX_WIDTH:g}], got {width!r}: the paper's networks are width 1, and "
                           f"memory and time grow with its square (width 7 took 9.5 GB and 90 s a pair here)")
-    model = info.builder(width=width, **kwargs)
+    arch = {k: v for k, v in kwargs.items() if k != "init"}
+    try:
+        model = info.builder(width=width, **kwargs)
+    except TypeError:
+        if not arch:
+            raise
+        raise MiburiError(f"{info.name} takes no architecture options (got {', '.join(sorted(arch))})") from None
+    except ValueError as exc:
+        raise MiburiError(f"{info.name}: {exc}") from None
+    model.arch = dict(getattr(model, "arch", {}))
     model.model_name = info.name
     model.width = width
     return model

@@ -39,7 +39,7 @@ def machine_description() -> str:
 def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_dataset: str | None) -> dict:
     cfg = ckpt.get("config", {})
     crop = cfg.get("crop") or [None, None]
-    return {
+    card = {
         "model": ckpt["model"], "width": float(ckpt["width"]), "dataset": cfg.get("dataset"), "init": cfg.get("init"),
         "steps": int(ckpt["step"]), "epe": epe, "epe_dataset": epe_dataset,
         "crop": f"{crop[0]}x{crop[1]}", "batch": cfg.get("batch"), "lr": cfg.get("lr"),
@@ -51,10 +51,13 @@ def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_data
         "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
         "machine": machine_description(), "miburi": __version__,
     }
+    if ckpt.get("arch"):
+        card["arch"] = dict(ckpt["arch"])
+    return card
 
 
 def model_from_checkpoint(ckpt: dict, path: Path) -> torch.nn.Module:
-    model = create_model(ckpt["model"], width=float(ckpt["width"]))
+    model = create_model(ckpt["model"], width=float(ckpt["width"]), **ckpt.get("arch", {}))
     missing, unexpected = model.load_state_dict(ckpt["state_dict"], strict=False)
     if missing or unexpected:
         raise MiburiError(f"{path}: checkpoint weights do not fit {ckpt['model']} width {ckpt['width']}")

@@ -55,9 +55,10 @@ class NonFiniteLoss(RuntimeError):
 
 class FlowTrainModule(L.LightningModule):
     def __init__(self, *, model: str, width: float, schedule: Schedule, augment: AugmentConfig, seed: int,
-                 weight_decay: float = 4e-4, weight_init: str = "flownet", loss_reduction: str = "sum"):
+                 weight_decay: float = 4e-4, weight_init: str = "flownet", loss_reduction: str = "sum",
+                 arch: dict | None = None):
         super().__init__()
-        self.model = create_model(model, width=width, init=weight_init)
+        self.model = create_model(model, width=width, init=weight_init, **(arch or {}))
         guard_bf16_strided_convs(self.model)
         self.schedule, self.augment, self.seed, self.weight_decay = schedule, augment, seed, weight_decay
         self.loss_reduction = loss_reduction

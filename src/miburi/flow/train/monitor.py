@@ -129,7 +129,8 @@ class TrainMonitor(L.Callback):
 
     def payload(self, module, optimizer) -> dict:
         return {
-            "model": module.model.model_name, "width": float(module.model.width), "step": int(module.next_step),
+            "model": module.model.model_name, "width": float(module.model.width), "arch": dict(module.model.arch),
+            "step": int(module.next_step),
             "state_dict": {k: v.detach().cpu() for k, v in module.model.state_dict().items()},
             "optimizer": optimizer.state_dict(), "config": self.cfg.as_dict(), "val": self.val_history,
             "skipped": self.skipped, "train_seconds": self.prior_seconds + self.seconds,

@@ -103,7 +103,7 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     torch.manual_seed(cfg.seed)  # the initial weights
     module = FlowTrainModule(model=cfg.model, width=cfg.width, schedule=schedule, augment=augment, seed=cfg.seed,
                              weight_decay=cfg.weight_decay, weight_init=cfg.weight_init,
-                             loss_reduction=cfg.loss_reduction)
+                             loss_reduction=cfg.loss_reduction, arch=cfg.arch)
     if not ckpt and (out / "log.jsonl").exists():
         (out / "log.jsonl").unlink()  # a run killed before its first checkpoint starts over
     if cfg.init and not ckpt:
@@ -117,7 +117,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
                           start=start, stop=stop, workers=cfg.workers)
     bf16 = precision.startswith("bf16")
     monitor = TrainMonitor(cfg, val_set=val_set, stop=stop, prior=ckpt or {}, bf16=bf16)
-    print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}, {count_params(module.model) / 1e6:.2f}M params"
+    arch = "".join(f", {k} {v}" for k, v in cfg.arch.items())
+    print(f"{'resuming' if ckpt else 'training'} {cfg.model} (width {cfg.width:g}{arch}, {count_params(module.model) / 1e6:.2f}M params"
           f"{f', from {cfg.init}' if cfg.init and not ckpt else ''}) "
           f"on {cfg.dataset} ({len(train_set)} pairs): steps {start}..{stop}"
           f"{f' of {schedule.steps}' if stop < schedule.steps else ''} ({cfg.schedule}, lr {cfg.lr:g}, "
@@ -162,7 +163,8 @@ def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
     """Load `cfg.init` (fine-tuning): the weights' card must name this run's network and width."""
     from miburi.flow.weights import check_card, load_into, read_card
 
-    check_card(read_card(cfg.init), model=cfg.model, width=cfg.width, where=cfg.init, what="--init weights")
+    check_card(read_card(cfg.init), model=cfg.model, width=cfg.width, arch=cfg.arch, where=cfg.init,
+               what="--init weights")
     load_into(model, cfg.init)
 
 
