@@ -4,6 +4,7 @@ import pytest
 import torch
 import torch.nn as nn
 
+from miburi.errors import MiburiError
 from miburi.flow.models import create_model
 from miburi.flow.models.attention import Attention
 from miburi.flow.models.init import PREDICT, RESAMPLE, fan_in, init_weights
@@ -58,7 +59,7 @@ def test_transposed_conv_fan_in_counts_the_inputs_each_output_sees():
 
 
 def test_unknown_init_is_refused():
-    with pytest.raises(ValueError, match="unknown weight init"):
+    with pytest.raises(MiburiError, match="unknown weight init"):
         create_model("flownets", width=0.25, init="xavier")
 
 

@@ -1,0 +1,186 @@
+"""Flow trained for gestures (issue 19, item 2): the five study networks at one budget on generated
+gesture pairs with their exact flow, mixed with Chairs-synth so they stay general.
+
+Each network trains from scratch (`--weight-init flownet`, the block networks with the plateau fix in
+ARCH) on `gestures:TRAIN:train` (every 10th frame pair of the training people's clips, 320x240)
+plus Chairs-synth, crop 192x256, batch 8, Adam 3e-4, seed 0, validated on the validation people
+(generator seed 2). Then each is scored on the unseen people (seed 1: person EPE, the number
+recognition needs) and on Chairs-synth test (item 4), and timed per 320x240 pair alternately with
+DIS-medium and the shipped dis-medium-s4 in one process (`--threads` each). Runs resume; logs, cards
+and scores go to docs/records/gesture_flow/, the report to docs/results.md. Usage:
+    nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 [--models a,b] [--stop-at 2000] [--report-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import statistics
+import sys
+from pathlib import Path
+
+from studylib.records import keep_run, val_curve, write_record
+from studylib.runner import miburi
+from studylib.sections import replace_section
+
+REPO = Path(__file__).resolve().parents[1]
+MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
+# the plateau fix for the NeXt encoders (docs/results.md, "The no-motion plateau"); FlowNetS has none
+ARCH = {m: ["--stem", "plain", "--group-width", "4"] for m in MODELS if "next" in m}
+CLASSICAL = ["dis-medium", "dis-medium-s4"]  # DIS-medium: the issue's target; -s4: the shipped flow
+BEGIN, END = "<!-- gesture-flow:begin -->", "<!-- gesture-flow:end -->"
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--train", default="data/miburi_v2_320", help="generated gesture set: the training people")
+    p.add_argument("--val", default="data/miburi_v2_320_seed2", help="the validation people (they choose)")
+    p.add_argument("--unseen", default="data/miburi_v2_320_seed1", help="the unseen people (scored, never chosen on)")
+    p.add_argument("--chairs", default="data/chairs_study")
+    p.add_argument("--runs", default="runs/gesture_flow")
+    p.add_argument("--records", default="docs/records/gesture_flow")
+    p.add_argument("--results", default="docs/results.md")
+    p.add_argument("--plot", default="docs/img/gesture_flow.png")
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--width", default="0.25")
+    p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=20, help="timed forwards per method and round")
+    p.add_argument("--report-only", action="store_true")
+    p.add_argument("--no-time", dest="time", action="store_false", help="skip the timing")
+    return p.parse_args(argv)
+
+
+def train(a, model: str) -> None:
+    out = REPO / a.runs / model
+    cmd = ["flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet", "--threads", str(a.threads)]
+    if (out / "last.ckpt").exists():
+        cmd += ["--resume"]
+    else:
+        cmd += ["--model", model, "--width", a.width, "--weight-init", "flownet", *ARCH.get(model, []),
+                "--dataset", f"gestures:{a.train}:train+chairs:{a.chairs}:train",
+                "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", "20000",
+                "--batch", "8", "--crop", "192x256", "--lr", "3e-4", "--seed", "0"]
+    miburi(*cmd)
+    keep_run(out, REPO / a.records / model)
+
+
+def score(a, name: str, weights: Path | None) -> dict:
+    """Person EPE on the unseen people and Chairs-synth EPE, cached per trained step."""
+    steps = json.loads(weights.with_suffix(".json").read_text())["steps"] if weights else None
+    path = REPO / a.records / "scores" / f"{name}.json"
+    if path.exists():
+        kept = json.loads(path.read_text())
+        if kept.get("steps") == steps:
+            return kept
+    method = ["--weights", str(weights)] if weights else ["--model", name]
+    result = {"method": name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine()}
+    for key, spec in (("unseen", f"gestures:{a.unseen}:all"), ("chairs", f"chairs:{a.chairs}:test")):
+        tmp = REPO / a.runs / "scores" / f"{name}-{key}.json"
+        tmp.parent.mkdir(parents=True, exist_ok=True)
+        miburi("flow", "eval", *method, "--dataset", spec, "--quiet", "--json", str(tmp))
+        summary = json.loads(tmp.read_text())
+        result[key] = {k: summary[k] for k in ("mean_epe", "mean_epe_person") if k in summary}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_record(path, result)
+    return result
+
+
+def time_all(a, nets: dict[str, Path]) -> dict:
+    """Seconds per 320x240 pair, methods alternating round by round in one process."""
+    import torch
+
+    from miburi.flow.evaluate import measure_runtime
+    from miburi.flow.methods import load_method
+
+    torch.set_num_threads(a.threads)
+    methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
+    times: dict[str, list[float]] = {n: [] for n in methods}
+    for _ in range(3):
+        for n, m in methods.items():
+            times[n].append(measure_runtime(m, height=240, width=320, repeats=a.repeats, warmup=3)["median_s"])
+    record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(), "threads": a.threads,
+              "size": "320x240", "rounds": 3, "repeats": a.repeats,
+              "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
+              "ms_rounds": {n: [round(1e3 * x, 2) for x in t] for n, t in times.items()}}
+    write_record(REPO / a.records / "timing.json", record)
+    return record
+
+
+def report(a, scores: dict, timing: dict | None) -> str:
+    rows = []
+    for name, s in scores.items():
+        ms = (timing or {}).get("ms", {}).get(name)
+        steps = s.get("steps")
+        rows.append(f"| {name} | {steps if steps is not None else '–'} | {s['unseen'].get('mean_epe_person', float('nan')):.3f} | "
+                    f"{s['unseen']['mean_epe']:.3f} | {s['chairs']['mean_epe']:.2f} | "
+                    + (f"{ms:.1f}" if ms is not None else "–") + " |")
+    plot(a, [m for m in a.models.split(",") if (REPO / a.records / m / "log.jsonl").exists()])
+    when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
+    return "\n".join([
+        BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
+        f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 192x256, "
+        "batch 8, Adam 3e-4, seed 0; the NeXt encoders with a plain conv1 and 4 channels per group, the plateau fix); "
+        f"EPE on the unseen people (`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
+        f"whole frame) and on `chairs:{a.chairs}:test`; ms per 320x240 pair, methods alternating in one process.", "",
+        "| method | steps | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
+        "|---|---:|---:|---:|---:|---:|", *rows, "",
+        f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
+
+
+def plot(a, models: list[str]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for m in models:
+        curve = val_curve(REPO / a.records / m / "log.jsonl")
+        if curve:
+            ax.plot(sorted(curve), [curve[s] for s in sorted(curve)], "-o", ms=3, label=m)
+    ax.set_xlabel("step"), ax.set_ylabel("val EPE, validation people (px)")
+    ax.set_title("flow trained on gestures + Chairs-synth")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    (REPO / a.plot).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(REPO / a.plot, dpi=110)
+
+
+def _machine() -> str:
+    from miburi.flow.train.export import machine_description
+
+    return machine_description()
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    models = a.models.split(",")
+    if not a.report_only:
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)
+        for m in models:
+            train(a, m)
+    nets = {m: REPO / a.runs / m / "model.safetensors" for m in models if (REPO / a.runs / m / "model.safetensors").exists()}
+    scores = {}
+    for name in ["zero", *CLASSICAL]:
+        kept = REPO / a.records / "scores" / f"{name}.json"
+        scores[name] = json.loads(kept.read_text()) if a.report_only and kept.exists() else score(a, name, None)
+    for m in models:
+        kept = REPO / a.records / "scores" / f"{m}.json"
+        if m in nets and not a.report_only:
+            scores[m] = score(a, m, nets[m])
+        elif kept.exists():
+            scores[m] = json.loads(kept.read_text())
+    timing_path = REPO / a.records / "timing.json"
+    timing = time_all(a, nets) if a.time and not a.report_only and nets else (
+        json.loads(timing_path.read_text()) if timing_path.exists() else None)
+    replace_section(REPO / a.results, report(a, scores, timing), begin=BEGIN, end=END,
+                    heading="### Flow trained for gestures (issue 19, item 2)")
+    print(f"{a.results}: gesture-flow section written")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
