@@ -51,6 +51,8 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
+    p.add_argument("--probe", action="store_true",
+                   help="only the linear probe at init (probe.json): how much flow a linear map reads from random features")
     return p.parse_args(argv)
 
 
@@ -58,6 +60,8 @@ def parse_args(argv=None):
 VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-mean": (" (mean loss)", ["--weight-init", "flownet", "--loss-reduction", "mean"]),
             "flownet-bn0": (" (bn0)", ["--weight-init", "flownet-bn0"]),
+            "flownet-even": (" (even)", ["--weight-init", "flownet-even"]),
+            "flownet-dense": (" (dense bottleneck)", ["--weight-init", "flownet", "--group-width", "1024"]),
             "flownet-gw4": (" (4 ch/group)", ["--weight-init", "flownet", "--group-width", "4"]),
             "flownet-plain": (" (plain conv1)", ["--weight-init", "flownet", "--stem", "plain"]),
             "flownet-gw4-plain": (" (plain conv1, 4 ch/group)",
@@ -138,6 +142,62 @@ def diagnose(a) -> None:
     print(f"{path}: written")
 
 
+PROBED = ["flownets", "flownetres", "flownetinc", "flownext32", "flownext32:stem=plain", "flownext32:group_width=4"]
+
+
+def probe(a, pairs: int = 160, held_out: int = 40) -> None:
+    """Ridge regression from each random-init encoder's features (training-mode BatchNorm, two seeds)
+    to the flow averaged to their grid, fitted on the first pairs and scored on the held-out rest: if
+    one family's random features already carried motion, it would start with a signal the others lack."""
+    import torch
+    import torch.nn.functional as F
+
+    from miburi.flow.data import parse_dataset_spec
+    from miburi.flow.models import create_model
+    from miburi.utils.atomic import atomic_write_text
+
+    torch.set_num_threads(a.threads)
+    ds = parse_dataset_spec(f"chairs:{a.data}:train")
+    items = [ds[i] for i in range(pairs)]
+    crop = (..., slice(32, 160), slice(32, 224))  # 128x192, the training crop
+    x = torch.cat([torch.stack([it[0][crop] for it in items]), torch.stack([it[1][crop] for it in items])], 1) - 0.5
+    flow = torch.stack([it[2][crop] for it in items])
+    fit = pairs - held_out
+    result = {}
+    for spec in PROBED:
+        name, *opts = spec.split(":")
+        arch = {k: int(v) if v.isdigit() else v for k, v in (o.split("=") for o in opts)}
+        row: dict[str, list[float]] = {}
+        for seed in (0, 1):
+            torch.manual_seed(seed)
+            net = create_model(name, width=0.25, init="flownet", **arch).train()
+            with torch.no_grad():
+                chunks = [net.encoder(x[i:i + 16]) for i in range(0, pairs, 16)]
+            for level, stride in (("conv2", 4), ("conv3_1", 8), ("conv4_1", 16)):
+                f = torch.cat([c[level] for c in chunks]).permute(0, 2, 3, 1)
+                g = F.avg_pool2d(flow, stride).permute(0, 2, 3, 1)
+                xf, yf = f[:fit].reshape(-1, f.shape[-1]), g[:fit].reshape(-1, 2)
+                mu, sd = xf.mean(0), xf.std(0) + 1e-6
+
+                def design(t):
+                    t = (t.reshape(-1, f.shape[-1]) - mu) / sd
+                    return torch.cat([t, torch.ones(len(t), 1)], 1)
+
+                X = design(f[:fit])
+                w = torch.linalg.solve(X.T @ X + 10.0 * torch.eye(X.shape[1]), X.T @ yf)
+                yt = g[fit:].reshape(-1, 2)
+                err = ((design(f[fit:]) @ w - yt) ** 2).sum()
+                row.setdefault(level, []).append(round(float(1 - err / ((yt - yf.mean(0)) ** 2).sum()), 4))
+        result[spec] = row
+        print(spec, row)
+    path = REPO / a.records / "probe.json"
+    atomic_write_text(path, json.dumps({"date": dt.date.today().isoformat(), "machine": _machine(),
+                                        "data": f"chairs:{a.data}:train, pairs 0-{pairs - 1}, crop 128x192, "
+                                                f"fitted on {fit}, R^2 on the last {held_out}; seeds 0 and 1",
+                                        "r2": result}, indent=1))
+    print(f"{path}: written")
+
+
 def left_at(points: dict[int, float], zero: float) -> int | None:
     return next((s for s in sorted(points) if points[s] <= OFF * zero), None)
 
@@ -163,6 +223,8 @@ def report(a) -> str:
             after = val_curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
             if tag == "flownet":
                 curves[m] = (before, after)
+            elif tag != "flownet-mean" and after:  # the encoder options
+                curves[f"{m}{what}"] = ({}, after)
             if not after:
                 continue
             deepest = max(after)
@@ -175,9 +237,11 @@ def report(a) -> str:
     date = dt.date.today().isoformat()
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/plateau.py` ({date}; {_machine()}); zero flow {zero:.2f} px, "
-        f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init differs "
-        "(rows marked mean loss: also `--loss-reduction mean`; bn0: `--weight-init flownet-bn0`, each residual block "
-        "starting as its shortcut).", "",
+        f"off the plateau at <= {OFF * zero:.2f}. Same data, schedule, batch and seed; only the init "
+        "or the marked option differs (rows marked mean loss: also `--loss-reduction mean`; bn0: `--weight-init flownet-bn0`, each residual block "
+        "starting as its shortcut; 4 ch/group: `--group-width 4`, every grouped conv with at least 4 channels per group; plain "
+        "conv1: `--stem plain`, FlowNetS's 7x7 conv as the first layer; dense bottleneck: `--group-width 1024`, no "
+        "grouping; even: `--weight-init flownet-even`, every conv before a BatchNorm at one weight scale).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
@@ -216,6 +280,9 @@ def main(argv=None) -> int:
     a = parse_args(argv)
     if a.diagnose:
         diagnose(a)
+        return 0
+    if a.probe:
+        probe(a)
         return 0
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)  # every miburi stage inherits it

@@ -1,5 +1,7 @@
 """The FlowNet init (flow/models/init.py): signal reaches the evaluated predictor from the start."""
 
+import math
+
 import pytest
 import torch
 import torch.nn as nn
@@ -75,3 +77,34 @@ def test_bn0_starts_every_residual_block_as_its_shortcut(kind):
         assert torch.allclose(block(x), torch.nn.functional.leaky_relu(block.shortcut(x), 0.1), atol=1e-6)
         plain = init_weights(make_block(kind, 16, 32, kernel=3, stride=2), "flownet").eval()
         assert not torch.allclose(plain(x), torch.nn.functional.leaky_relu(plain.shortcut(x), 0.1), atol=1e-3)
+
+
+def test_even_init_gives_every_normed_conv_one_scale_and_leaves_the_rest():
+    from miburi.flow.models.init import EVEN_FAN_IN, NORMED
+
+    torch.manual_seed(0)
+    even = create_model("flownext32", width=0.25, init="flownet-even")
+    torch.manual_seed(0)
+    he = create_model("flownext32", width=0.25, init="flownet")
+    target = math.sqrt(2.0 / 1.01) / math.sqrt(EVEN_FAN_IN)
+    normed = [(n, m) for n, m in even.named_modules() if getattr(m, "flow_role", None) == NORMED]
+    assert len(normed) >= 30  # three per NeXt block, plus the projection shortcuts
+    stds = [float(m.weight.std()) for _, m in normed if m.weight.numel() >= 48]
+    assert len(stds) >= 30 and all(0.6 * target < s < 1.4 * target for s in stds), stds
+    first = dict(he.named_modules())["encoder.conv1.body.0.0"]  # a 1x1 over the 6 input channels
+    assert float(first.weight.std()) > 5 * target  # He init: its fan-in of 6 makes it large
+    for (name, a), (_, b) in zip(even.named_modules(), he.named_modules()):
+        if isinstance(a, nn.ConvTranspose2d) or (isinstance(a, nn.Conv2d) and getattr(a, "flow_role", None) != NORMED):
+            assert torch.equal(a.weight, b.weight), name  # head and predictors: the flownet init's
+
+
+def test_normed_convs_are_exactly_those_before_a_batchnorm():
+    from miburi.flow.models.init import NORMED
+
+    net = create_model("flownetinc", width=0.25)
+    for mod in net.modules():
+        if isinstance(mod, nn.Sequential):
+            kids = list(mod)
+            for a, b in zip(kids, kids[1:]):
+                if isinstance(a, nn.Conv2d):
+                    assert (getattr(a, "flow_role", None) == NORMED) == isinstance(b, nn.BatchNorm2d)

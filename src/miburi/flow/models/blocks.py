@@ -11,7 +11,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from .init import RESIDUAL_END, tag
+from .init import NORMED, RESIDUAL_END, tag
 
 
 class StridedPointwise(nn.Conv2d):
@@ -28,7 +28,7 @@ class StridedPointwise(nn.Conv2d):
 def _cbr(cin: int, cout: int, kernel: int, stride: int = 1, groups: int = 1, act: bool = True) -> nn.Sequential:
     kind = StridedPointwise if kernel == 1 and stride > 1 else nn.Conv2d
     layers: list[nn.Module] = [
-        kind(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False),
+        tag(kind(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False), NORMED),
         nn.BatchNorm2d(cout),
     ]
     if act:

@@ -20,6 +20,11 @@ docs/results.md, "The no-motion plateau", from `bench/plateau.py`).
 `flownet-bn0` adds Goyal et al.'s zero-gamma: the last BatchNorm of every residual body (Res and
 NeXt blocks) starts at 0, so each block starts as its shortcut (a plateau candidate for the
 block networks, whose signal the flownet init already keeps at unit scale).
+`flownet-even` starts every conv that feeds a BatchNorm at one per-element scale (that of a dense
+3x3 conv over 64 channels under He init). BatchNorm makes such a conv's output independent of its
+weights' scale, so only their direction learns, and Adam moves each weight by ~lr whatever its size:
+under He init a small-fan-in conv (a 1x1 over the 6 input channels, a depthwise 7x7: the NeXt and
+Inception blocks' convs) has large weights and so turns several times slower than a dense 3x3.
 `torch` leaves PyTorch's defaults (what every network was trained with before session 15).
 """
 
@@ -30,12 +35,14 @@ import math
 import torch
 import torch.nn as nn
 
-INITS = ("flownet", "flownet-bn0", "torch")
+INITS = ("flownet", "flownet-bn0", "flownet-even", "torch")
 LEAKY = 0.1
 
 # Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
 PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
 RESIDUAL_END = "residual_end"  # the BatchNorm that closes a residual body
+NORMED = "normed"  # a conv whose output a BatchNorm normalises
+EVEN_FAN_IN = 64 * 3 * 3  # flownet-even: every normed conv starts with the weights' scale of this fan-in
 
 
 def tag(module: nn.Module, role: str) -> nn.Module:
@@ -68,6 +75,8 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
             conv.weight.zero_()
         elif role == PREDICT:
             conv.weight.normal_(0.0, 0.1 / math.sqrt(fan_in(conv)))
+        elif role == NORMED and scheme == "flownet-even":
+            conv.weight.normal_(0.0, gain / math.sqrt(EVEN_FAN_IN))
         else:
             scale = 4.0 if role == AFTER_SIGMOID else 1.0
             conv.weight.normal_(0.0, scale * gain / math.sqrt(fan_in(conv)))
