@@ -26,7 +26,8 @@ _TRAIN_FLAGS = [
     ("--weight-init", "weight_init", dict(choices=list(INITS),
                                           help="how random weights start: flownet (default; signal-preserving, off "
                                                "FlowNet's no-motion plateau sooner: docs/results.md), flownet-bn0 "
-                                               "(and every residual block starting as its shortcut) or torch's "
+                                               "(and every residual block starting as its shortcut), flownet-even "
+                                               "(and every conv before a BatchNorm at one weight scale) or torch's "
                                                "defaults (the study's networks before session 15)")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),
