@@ -1,9 +1,9 @@
 """Flow trained for gestures (issue 19, item 2): the five study networks at one budget on generated
 gesture pairs with their exact flow, mixed with Chairs-synth so they stay general.
 
-Each network trains from scratch (`--weight-init flownet`, the block networks with the plateau fix in
-ARCH) on `gestures:TRAIN:train` (every 10th frame pair of the training people's clips, 320x240)
-plus Chairs-synth, crop 192x256, batch 8, Adam 3e-4, seed 0, validated on the validation people
+Each network trains from scratch (`--weight-init`, default flownet: docs/results.md, "The no-motion
+plateau") on `gestures:TRAIN:train` (every 10th frame pair of the training people's clips, 320x240)
+plus Chairs-synth, crop 128x192 (the plateau study's), batch 8, Adam 3e-4, seed 0, validated on the validation people
 (generator seed 2). Then each is scored on the unseen people (seed 1: person EPE, the number
 recognition needs) and on Chairs-synth test (item 4), and timed per 320x240 pair alternately with
 DIS-medium and the shipped dis-medium-s4 in one process (`--threads` each). Runs resume; logs, cards
@@ -27,8 +27,6 @@ from studylib.sections import replace_section
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
-# the plateau fix for the NeXt encoders (docs/results.md, "The no-motion plateau"); FlowNetS has none
-ARCH = {m: ["--stem", "plain", "--group-width", "4"] for m in MODELS if "next" in m}
 CLASSICAL = ["dis-medium", "dis-medium-s4"]  # DIS-medium: the issue's target; -s4: the shipped flow
 BEGIN, END = "<!-- gesture-flow:begin -->", "<!-- gesture-flow:end -->"
 
@@ -45,7 +43,11 @@ def parse_args(argv=None):
     p.add_argument("--plot", default="docs/img/gesture_flow.png")
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--width", default="0.25")
+    p.add_argument("--weight-init", default="flownet", help="how every network starts (miburi flow train --weight-init)")
     p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
+    p.add_argument("--half", action="store_true",
+                   help="also score and time each network on frames at 160x120 (its flow resized back: the midway "
+                        "resolution the TSN, which pools the field by 2, can take)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=20, help="timed forwards per method and round")
     p.add_argument("--report-only", action="store_true")
@@ -59,26 +61,31 @@ def train(a, model: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", a.width, "--weight-init", "flownet", *ARCH.get(model, []),
+        cmd += ["--model", model, "--width", a.width, "--weight-init", a.weight_init,
                 "--dataset", f"gestures:{a.train}:train+chairs:{a.chairs}:train",
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", "20000",
-                "--batch", "8", "--crop", "192x256", "--lr", "3e-4", "--seed", "0"]
+                "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0"]
     miburi(*cmd)
     keep_run(out, REPO / a.records / model)
 
 
-def score(a, name: str, weights: Path | None) -> dict:
-    """Person EPE on the unseen people and Chairs-synth EPE, cached per trained step."""
+HALF = "160x120"
+
+
+def score(a, name: str, weights: Path | None, size: str | None = None) -> dict:
+    """Person EPE on the unseen people and Chairs-synth EPE, cached per trained step; `size`: the
+    method on frames resized to it (`flow eval --size`)."""
     steps = json.loads(weights.with_suffix(".json").read_text())["steps"] if weights else None
-    path = REPO / a.records / "scores" / f"{name}.json"
+    key_name = name + (f"@{size}" if size else "")
+    path = REPO / a.records / "scores" / f"{key_name}.json"
     if path.exists():
         kept = json.loads(path.read_text())
         if kept.get("steps") == steps:
             return kept
-    method = ["--weights", str(weights)] if weights else ["--model", name]
-    result = {"method": name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine()}
+    method = (["--weights", str(weights)] if weights else ["--model", name]) + (["--size", size] if size else [])
+    result = {"method": key_name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine()}
     for key, spec in (("unseen", f"gestures:{a.unseen}:all"), ("chairs", f"chairs:{a.chairs}:test")):
-        tmp = REPO / a.runs / "scores" / f"{name}-{key}.json"
+        tmp = REPO / a.runs / "scores" / f"{key_name}-{key}.json"
         tmp.parent.mkdir(parents=True, exist_ok=True)
         miburi("flow", "eval", *method, "--dataset", spec, "--quiet", "--json", str(tmp))
         summary = json.loads(tmp.read_text())
@@ -94,9 +101,12 @@ def time_all(a, nets: dict[str, Path]) -> dict:
 
     from miburi.flow.evaluate import measure_runtime
     from miburi.flow.methods import load_method
+    from miburi.flow.resized import AtSize
 
     torch.set_num_threads(a.threads)
     methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
+    if a.half:
+        methods |= {f"{n}@{HALF}": AtSize(load_method(weights=str(w)), (160, 120)).eval() for n, w in nets.items()}
     times: dict[str, list[float]] = {n: [] for n in methods}
     for _ in range(3):
         for n, m in methods.items():
@@ -121,10 +131,11 @@ def report(a, scores: dict, timing: dict | None) -> str:
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
-        f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 192x256, "
-        "batch 8, Adam 3e-4, seed 0; the NeXt encoders with a plain conv1 and 4 channels per group, the plateau fix); "
+        f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 128x192, "
+        "batch 8, Adam 3e-4, seed 0, weight init of each run's card); "
         f"EPE on the unseen people (`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
-        f"whole frame) and on `chairs:{a.chairs}:test`; ms per 320x240 pair, methods alternating in one process.", "",
+        f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
+        "resized back to 320x240; ms per 320x240 pair (resizing included), methods alternating in one process.", "",
         "| method | steps | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
         "|---|---:|---:|---:|---:|---:|", *rows, "",
         f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
@@ -168,11 +179,13 @@ def main(argv=None) -> int:
         kept = REPO / a.records / "scores" / f"{name}.json"
         scores[name] = json.loads(kept.read_text()) if a.report_only and kept.exists() else score(a, name, None)
     for m in models:
-        kept = REPO / a.records / "scores" / f"{m}.json"
-        if m in nets and not a.report_only:
-            scores[m] = score(a, m, nets[m])
-        elif kept.exists():
-            scores[m] = json.loads(kept.read_text())
+        for size in [None, HALF] if a.half else [None]:
+            key = m + (f"@{size}" if size else "")
+            kept = REPO / a.records / "scores" / f"{key}.json"
+            if m in nets and not a.report_only:
+                scores[key] = score(a, m, nets[m], size)
+            elif kept.exists():
+                scores[key] = json.loads(kept.read_text())
     timing_path = REPO / a.records / "timing.json"
     timing = time_all(a, nets) if a.time and not a.report_only and nets else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)
