@@ -64,6 +64,8 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-dense": (" (dense bottleneck)", ["--weight-init", "flownet", "--group-width", "1024"]),
             "flownet-gw4": (" (4 ch/group)", ["--weight-init", "flownet", "--group-width", "4"]),
             "flownet-plain": (" (plain conv1)", ["--weight-init", "flownet", "--stem", "plain"]),
+            "flownet-w0.125": (" (width 0.125)", ["--weight-init", "flownet"], "0.125"),
+            "flownet-w0.5": (" (width 0.5)", ["--weight-init", "flownet"], "0.5"),
             "flownet-gw4-plain": (" (plain conv1, 4 ch/group)",
                                   ["--weight-init", "flownet", "--stem", "plain", "--group-width", "4"])}
 
@@ -75,7 +77,9 @@ def run(a, model: str, init: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", "0.25", *VARIANTS.get(init, ("", ["--weight-init", init]))[1],
+        variant = VARIANTS.get(init, ("", ["--weight-init", init]))
+        width = variant[2] if len(variant) > 2 else "0.25"
+        cmd += ["--model", model, "--width", width, *variant[1],
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
@@ -219,7 +223,7 @@ def report(a) -> str:
     for m in reported(a):
         before = val_curve(REPO / a.records / f"{m}-torch" / "log.jsonl") or val_curve(REPO / a.study_records / m / "log.jsonl")
         resolution = 250 if (REPO / a.records / f"{m}-torch" / "log.jsonl").exists() else 1000
-        for tag, (what, _) in VARIANTS.items():
+        for tag, (what, *_) in VARIANTS.items():
             after = val_curve(REPO / a.records / f"{m}-{tag}" / "log.jsonl")
             if tag == "flownet":
                 curves[m] = (before, after)
