@@ -64,6 +64,7 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-dense": (" (dense bottleneck)", ["--weight-init", "flownet", "--group-width", "1024"]),
             "flownet-gw4": (" (4 ch/group)", ["--weight-init", "flownet", "--group-width", "4"]),
             "flownet-plain": (" (plain conv1)", ["--weight-init", "flownet", "--stem", "plain"]),
+            "flownet-lr1e-3": (" (lr 1e-3)", ["--weight-init", "flownet"], "0.25", "1e-3"),
             "flownet-w0.125": (" (width 0.125)", ["--weight-init", "flownet"], "0.125"),
             "flownet-w0.5": (" (width 0.5)", ["--weight-init", "flownet"], "0.5"),
             "flownet-gw4-plain": (" (plain conv1, 4 ch/group)",
@@ -79,10 +80,11 @@ def run(a, model: str, init: str) -> None:
     else:
         variant = VARIANTS.get(init, ("", ["--weight-init", init]))
         width = variant[2] if len(variant) > 2 else "0.25"
+        lr = variant[3] if len(variant) > 3 else "3e-4"
         cmd += ["--model", model, "--width", width, *variant[1],
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
-                "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0", "--threads", str(a.threads)]
+                "--batch", "8", "--crop", "128x192", "--lr", lr, "--seed", "0", "--threads", str(a.threads)]
     miburi(*cmd)
     keep_records(a, model, init)
 
