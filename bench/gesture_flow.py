@@ -8,7 +8,8 @@ plus Chairs-synth, crop 128x192 (the plateau study's), batch 8, Adam 3e-4, seed 
 recognition needs) and on Chairs-synth test (item 4), and timed per 320x240 pair alternately with
 DIS-medium and the shipped dis-medium-s4 in one process (`--threads` each). Runs resume; logs, cards
 and scores go to docs/records/gesture_flow/, the report to docs/results.md. Usage:
-    nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 [--models a,b] [--stop-at 2000] [--report-only]
+    nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 [--models a,b] [--from-study] [--half] [--stop-at 2000]
+        [--no-time | --report-only]   (the timing covers every trained run under --runs)
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ def parse_args(argv=None):
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--width", default="0.25")
     p.add_argument("--weight-init", default="flownet", help="how every network starts (miburi flow train --weight-init)")
+    p.add_argument("--from-study", action="store_true",
+                   help="fine-tune each network from its flow-study Chairs weights (models/flow/study/NET) instead of "
+                        "training from scratch; runs and rows are tagged NET-ft")
     p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
     p.add_argument("--half", action="store_true",
                    help="also score and time each network on frames at 160x120 (its flow resized back: the midway "
@@ -55,18 +59,24 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
+def tag(a, model: str) -> str:
+    return f"{model}-ft" if a.from_study else model
+
+
 def train(a, model: str) -> None:
-    out = REPO / a.runs / model
+    out = REPO / a.runs / tag(a, model)
     cmd = ["flow", "train", "--out", str(out), "--stop-at", str(a.stop_at), "--quiet", "--threads", str(a.threads)]
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        cmd += ["--model", model, "--width", a.width, "--weight-init", a.weight_init,
+        start = ["--init", str(REPO / "models" / "flow" / "study" / f"{model}.safetensors")] if a.from_study else [
+            "--weight-init", a.weight_init]
+        cmd += ["--model", model, "--width", a.width, *start,
                 "--dataset", f"gestures:{a.train}:train+chairs:{a.chairs}:train",
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0"]
     miburi(*cmd)
-    keep_run(out, REPO / a.records / model)
+    keep_run(out, REPO / a.records / tag(a, model))
 
 
 HALF = "160x120"
@@ -127,7 +137,7 @@ def report(a, scores: dict, timing: dict | None) -> str:
         rows.append(f"| {name} | {steps if steps is not None else '–'} | {s['unseen'].get('mean_epe_person', float('nan')):.3f} | "
                     f"{s['unseen']['mean_epe']:.3f} | {s['chairs']['mean_epe']:.2f} | "
                     + (f"{ms:.1f}" if ms is not None else "–") + " |")
-    plot(a, [m for m in a.models.split(",") if (REPO / a.records / m / "log.jsonl").exists()])
+    plot(a, sorted(d.name for d in (REPO / a.records).iterdir() if (d / "log.jsonl").exists()))
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
@@ -173,6 +183,7 @@ def main(argv=None) -> int:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
         for m in models:
             train(a, m)
+    models = [tag(a, m) for m in models]
     nets = {m: REPO / a.runs / m / "model.safetensors" for m in models if (REPO / a.runs / m / "model.safetensors").exists()}
     scores = {}
     for name in ["zero", *CLASSICAL]:
@@ -186,8 +197,11 @@ def main(argv=None) -> int:
                 scores[key] = score(a, m, nets[m], size)
             elif kept.exists():
                 scores[key] = json.loads(kept.read_text())
+    for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
+        scores.setdefault(kept.stem, json.loads(kept.read_text()))
+    every_net = {d.name: d / "model.safetensors" for d in sorted((REPO / a.runs).glob("*")) if (d / "model.safetensors").exists()}
     timing_path = REPO / a.records / "timing.json"
-    timing = time_all(a, nets) if a.time and not a.report_only and nets else (
+    timing = time_all(a, every_net) if a.time and not a.report_only and every_net else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)
     replace_section(REPO / a.results, report(a, scores, timing), begin=BEGIN, end=END,
                     heading="### Flow trained for gestures (issue 19, item 2)")
