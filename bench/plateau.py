@@ -51,6 +51,8 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--diagnose", action="store_true", help="only measure the signal spread (diagnosis.json)")
+    p.add_argument("--movement", action="store_true",
+                   help="only how far each run's conv weights moved from their seeded start (movement.json)")
     p.add_argument("--probe", action="store_true",
                    help="only the linear probe at init (probe.json): how much flow a linear map reads from random features")
     return p.parse_args(argv)
@@ -145,6 +147,40 @@ def diagnose(a) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps({"date": dt.date.today().isoformat(), "machine": _machine(),
                                         "data": f"chairs:{a.data}:test, pairs 0-3", "networks": result}, indent=1))
+    print(f"{path}: written")
+
+
+def movement(a) -> None:
+    """|w - w0| / |w0| of every conv weight of each run in --runs (w0 rebuilt from the run's seed, init
+    and options): a layer the loss pulls one way moves far; one that only takes Adam's noisy steps
+    moves ~ lr * sqrt(steps) per weight whatever the loss."""
+    import torch
+
+    from miburi.flow.models import create_model
+    from miburi.flow.train.checkpoint import load_checkpoint
+    from miburi.utils.atomic import atomic_write_text
+
+    result = {}
+    for run in sorted((REPO / a.runs).glob("*/last.ckpt")):
+        ckpt = load_checkpoint(run)
+        cfg = ckpt["config"]
+        if cfg.get("init"):  # fine-tuned: no seeded start to compare with
+            continue
+        torch.manual_seed(int(cfg.get("seed", 0)))
+        start = create_model(ckpt["model"], width=float(ckpt["width"]), init=cfg.get("weight_init", "torch"),
+                             **ckpt.get("arch", {})).state_dict()
+        moved = {k: float((v.float() - start[k]).norm() / start[k].norm()) for k, v in ckpt["state_dict"].items()
+                 if v.ndim == 4 and start[k].norm() > 0}
+        enc = sorted(v for k, v in moved.items() if k.startswith("encoder."))
+        head = sorted(v for k, v in moved.items() if not k.startswith("encoder."))
+        result[run.parent.name] = {"step": int(ckpt["step"]), "lr": cfg.get("lr"),
+                                   "encoder": {"median": round(enc[len(enc) // 2], 3), "min": round(enc[0], 3),
+                                               "max": round(enc[-1], 3)},
+                                   "head": {"median": round(head[len(head) // 2], 3)}}
+        print(run.parent.name, result[run.parent.name])
+    path = REPO / a.records / "movement.json"
+    atomic_write_text(path, json.dumps({"date": dt.date.today().isoformat(), "machine": _machine(), "runs": result},
+                                       indent=1))
     print(f"{path}: written")
 
 
@@ -289,6 +325,9 @@ def main(argv=None) -> int:
         return 0
     if a.probe:
         probe(a)
+        return 0
+    if a.movement:
+        movement(a)
         return 0
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)  # every miburi stage inherits it
