@@ -83,18 +83,24 @@ HALF = "160x120"
 
 
 def score(a, name: str, weights: Path | None, size: str | None = None) -> dict:
-    """Person EPE on the unseen people and Chairs-synth EPE, cached per trained step; `size`: the
+    """Person EPE on the validation people (which choose the network to ship) and the unseen ones
+    (reported), and Chairs-synth EPE, cached per trained step; `size`: the
     method on frames resized to it (`flow eval --size`)."""
     steps = json.loads(weights.with_suffix(".json").read_text())["steps"] if weights else None
     key_name = name + (f"@{size}" if size else "")
     path = REPO / a.records / "scores" / f"{key_name}.json"
-    if path.exists():
-        kept = json.loads(path.read_text())
-        if kept.get("steps") == steps:
-            return kept
+    kept = json.loads(path.read_text()) if path.exists() else {}
+    if kept.get("steps") != steps:
+        kept = {}
     method = (["--weights", str(weights)] if weights else ["--model", name]) + (["--size", size] if size else [])
     result = {"method": key_name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine()}
-    for key, spec in (("unseen", f"gestures:{a.unseen}:all"), ("chairs", f"chairs:{a.chairs}:test")):
+    sets = (("val", f"gestures:{a.val}:all"), ("unseen", f"gestures:{a.unseen}:all"), ("chairs", f"chairs:{a.chairs}:test"))
+    if all(key in kept for key, _ in sets):
+        return kept
+    for key, spec in sets:
+        if key in kept:  # scored by an earlier invocation at the same step
+            result[key] = kept[key]
+            continue
         tmp = REPO / a.runs / "scores" / f"{key_name}-{key}.json"
         tmp.parent.mkdir(parents=True, exist_ok=True)
         miburi("flow", "eval", *method, "--dataset", spec, "--quiet", "--json", str(tmp))
@@ -134,7 +140,9 @@ def report(a, scores: dict, timing: dict | None) -> str:
     for name, s in scores.items():
         ms = (timing or {}).get("ms", {}).get(name)
         steps = s.get("steps")
-        rows.append(f"| {name} | {steps if steps is not None else '–'} | {s['unseen'].get('mean_epe_person', float('nan')):.3f} | "
+        val = s.get("val", {}).get("mean_epe_person")
+        rows.append(f"| {name} | {steps if steps is not None else '–'} | " + (f"{val:.3f}" if val is not None else "–")
+                    + f" | {s['unseen'].get('mean_epe_person', float('nan')):.3f} | "
                     f"{s['unseen']['mean_epe']:.3f} | {s['chairs']['mean_epe']:.2f} | "
                     + (f"{ms:.1f}" if ms is not None else "–") + " |")
     plot(a, sorted(d.name for d in (REPO / a.records).iterdir() if (d / "log.jsonl").exists()))
@@ -143,11 +151,13 @@ def report(a, scores: dict, timing: dict | None) -> str:
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
         f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 128x192, "
         "batch 8, Adam 3e-4, seed 0, weight init of each run's card); "
-        f"EPE on the unseen people (`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
+        f"EPE on the validation people (`gestures:{a.val}:all`: they choose what ships), on the unseen people "
+        f"(`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
         f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
-        "resized back to 320x240; ms per 320x240 pair (resizing included), methods alternating in one process.", "",
-        "| method | steps | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
-        "|---|---:|---:|---:|---:|---:|", *rows, "",
+        "resized back to 320x240; ms per 320x240 pair (resizing included), methods alternating in one process. "
+        "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts.", "",
+        "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
+        "|---|---:|---:|---:|---:|---:|---:|", *rows, "",
         f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
 
 
@@ -197,6 +207,9 @@ def main(argv=None) -> int:
                 scores[key] = score(a, m, nets[m], size)
             elif kept.exists():
                 scores[key] = json.loads(kept.read_text())
+    if a.from_study:  # the starting point, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
+        for m in a.models.split(","):
+            scores[f"{m}-chairs"] = score(a, f"{m}-chairs", REPO / "models" / "flow" / "study" / f"{m}.safetensors")
     for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
     every_net = {d.name: d / "model.safetensors" for d in sorted((REPO / a.runs).glob("*")) if (d / "model.safetensors").exists()}

@@ -32,7 +32,7 @@ LABEL.update({f"{n}{FT}": f"{LABEL[n]}, flow fine-tuned on gestures" for n in NE
 V2 = "-k7l10"  # suffix: the recognizer shipped since session 11 (K=7 segments, 10 fields per snippet, dropout 0.2)
 V2_FLAGS = ["--segments", "7", "--length", "10", "--dropout", "0.2"]
 LABEL["exact"] = "TSN / exact flow (oracle)"  # the generator's own flow: the ceiling of TSN over flow, no method computes it
-V2_BASES = ("dis-medium", "dis-fast", "tvl1", "flownets", "exact")
+V2_BASES = ("dis-medium", "dis-fast", "tvl1", "flownets", "exact", f"flownets{FT}")
 LABEL.update({f"{n}{V2}": f"{LABEL[n]}, K=7 x 10 fields" for n in V2_BASES})
 
 

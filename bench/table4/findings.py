@@ -79,6 +79,10 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
              f"dis-fast{V2}", "the paper's thesis")
         pair("what flow still costs it: the generator's exact flow beats DIS-medium", f"exact{V2}", f"dis-medium{V2}",
              "the ceiling of TSN over flow")
+        pair("learned flow trained for gestures beats DIS-medium, with that recognizer", f"flownets{FT}{V2}",
+             f"dis-medium{V2}", "the paper's thesis on our data, issue 19")
+        pair("training the flow on gestures helps TSN/FlowNetS, with that recognizer", f"flownets{FT}{V2}",
+             f"flownets{V2}", "not in the paper")
     if (rank := flow_accuracy_rank(rows)) is not None:
         out.append(rank)
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run

@@ -14,6 +14,9 @@ from miburi.gesture import compare
 from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2, V2_FLAGS, reads_exact
 
 
+SHIPPED = REPO / "models" / "flow"  # where a network trained for gestures ships (bench/gesture_flow.py)
+
+
 def miburi(*args: str, log: Path) -> None:
     miburi_side_by_side([list(args)], log=log)  # looked up here: the tests replace this module's runner
 
@@ -28,10 +31,13 @@ def study_weights(net: str, a) -> Path | None:
 
 
 def gesture_flow(net: str, a, runs: Path) -> Path | None:
-    """The study's `net` fine-tuned (`flow train --init`) on the training split's frame pairs and
-    exact flow: the flow EPE column has every learned network worse than no flow on the person,
-    and flow trained for the domain is the cure it points to. Validated on rep 4 of the same
-    people (never on the unseen ones); resumes."""
+    """The study's `net` trained for gesture motion: the shipped gesture network if `net` is it
+    (models/flow/NET_w0.25_gestures, from bench/gesture_flow.py), else fine-tuned here (`flow
+    train --init`) on the training split's frame pairs and exact flow, validated on rep 4 of the
+    same people (never on the unseen ones); resumes."""
+    shipped = SHIPPED / f"{net}_w0.25_gestures.safetensors"
+    if shipped.exists():
+        return shipped
     init = study_weights(net, a)
     if init is None:
         return None

@@ -335,6 +335,24 @@ def test_a_ft_row_fine_tunes_the_study_network_on_gestures_then_builds_a_fixed_f
     assert gesture.LABEL["flownext32-ft"] == "TSN / FlowNeXt32, flow fine-tuned on gestures"
 
 
+def test_a_ft_row_of_the_shipped_gesture_network_reads_it_and_trains_no_flow(gesture, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture.run, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    monkeypatch.setattr(gesture.run, "SHIPPED", tmp_path / "models")
+    shipped = tmp_path / "models" / "flownets_w0.25_gestures.safetensors"
+    shipped.parent.mkdir()
+    shipped.write_bytes(b"")
+    a = gesture.parse_args(["--flow-runs", str(tmp_path / "gone")])
+    gesture.tsn_row("flownets-ft-k7l10", a, tmp_path)
+    extract, train = calls  # no `flow train`: the shipped network is the row's flow
+    assert extract[extract.index("--weights") + 1] == str(shipped)
+    assert extract[extract.index("--out") + 1] == str(tmp_path / "cache" / "flownets-ft")
+    assert train[train.index("--flow-weights") + 1] == str(shipped) and train[train.index("--segments") + 1] == "7"
+    assert gesture.LABEL["flownets-ft-k7l10"] == "TSN / FlowNetS, flow fine-tuned on gestures, K=7 x 10 fields"
+    assert "flownets-ft-k7l10" in gesture.DEFAULT_ROWS
+
+
 def test_an_e2e_row_starts_from_its_fixed_rows_tsn_and_says_how_to_rebuild_it(gesture, tmp_path, monkeypatch, capsys):
     calls = []
     monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
