@@ -13,7 +13,6 @@ from miburi.gesture import compare
 
 from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2, V2_FLAGS, reads_exact
 
-
 SHIPPED = REPO / "models" / "flow"  # where a network trained for gestures ships (bench/gesture_flow.py)
 
 
