@@ -49,6 +49,12 @@ def parse_args(argv=None):
                    help="fine-tune each network from its flow-study Chairs weights (models/flow/study/NET) instead of "
                         "training from scratch; runs and rows are tagged NET-ft")
     p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
+    p.add_argument("--lr", default="3e-4")
+    p.add_argument("--steps", type=int, default=20000,
+                   help="the schedule's length (halved at 1/2, 2/3, 5/6): --steps 2000 decays within the budget")
+    p.add_argument("--gestures-only", action="store_true", help="no Chairs-synth pairs in the training mix")
+    p.add_argument("--variant", default="",
+                   help="a tag suffix for runs whose --lr/--steps/--gestures-only differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
                    help="also score and time each network on frames at 160x120 (its flow resized back: the midway "
                         "resolution the TSN, which pools the field by 2, can take)")
@@ -60,7 +66,7 @@ def parse_args(argv=None):
 
 
 def tag(a, model: str) -> str:
-    return f"{model}-ft" if a.from_study else model
+    return (f"{model}-ft" if a.from_study else model) + (f"-{a.variant}" if a.variant else "")
 
 
 def train(a, model: str) -> None:
@@ -72,9 +78,9 @@ def train(a, model: str) -> None:
         start = ["--init", str(REPO / "models" / "flow" / "study" / f"{model}.safetensors")] if a.from_study else [
             "--weight-init", a.weight_init]
         cmd += ["--model", model, "--width", a.width, *start,
-                "--dataset", f"gestures:{a.train}:train+chairs:{a.chairs}:train",
-                "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", "20000",
-                "--batch", "8", "--crop", "128x192", "--lr", "3e-4", "--seed", "0"]
+                "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
+                "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
+                "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0"]
     miburi(*cmd)
     keep_run(out, REPO / a.records / tag(a, model))
 
@@ -155,7 +161,8 @@ def report(a, scores: dict, timing: dict | None) -> str:
         f"(`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
         f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
         "resized back to 320x240; ms per 320x240 pair (resizing included), methods alternating in one process. "
-        "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts.", "",
+        "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts; a row "
+        "with a further suffix is a recipe variant of one network (its card in the records says how it differs).", "",
         "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
         "|---|---:|---:|---:|---:|---:|---:|", *rows, "",
         f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
