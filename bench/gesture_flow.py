@@ -9,7 +9,7 @@ recognition needs) and on Chairs-synth test (item 4), and timed per 320x240 pair
 DIS-medium and the shipped dis-medium-s4 in one process (`--threads` each). Runs resume; logs, cards
 and scores go to docs/records/gesture_flow/, the report to docs/results.md. Usage:
     nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 [--models a,b] [--from-study] [--half] [--stop-at 2000]
-        [--no-time | --report-only]   (the timing covers every trained run under --runs)
+        [--no-time | --report-only | --time-only]   (the timing covers every trained run under --runs)
 """
 
 from __future__ import annotations
@@ -61,6 +61,8 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=20, help="timed forwards per method and round")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--time-only", action="store_true",
+                   help="only the timing of every trained run (every other job paused), then the report")
     p.add_argument("--no-time", dest="time", action="store_false", help="skip the timing")
     return p.parse_args(argv)
 
@@ -195,6 +197,8 @@ def _machine() -> str:
 
 def main(argv=None) -> int:
     a = parse_args(argv)
+    if a.time_only:
+        a.report_only, a.time = True, True
     models = a.models.split(",")
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
@@ -221,7 +225,7 @@ def main(argv=None) -> int:
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
     every_net = {d.name: d / "model.safetensors" for d in sorted((REPO / a.runs).glob("*")) if (d / "model.safetensors").exists()}
     timing_path = REPO / a.records / "timing.json"
-    timing = time_all(a, every_net) if a.time and not a.report_only and every_net else (
+    timing = time_all(a, every_net) if a.time and (a.time_only or not a.report_only) and every_net else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)
     replace_section(REPO / a.results, report(a, scores, timing), begin=BEGIN, end=END,
                     heading="### Flow trained for gestures (issue 19, item 2)")

@@ -1,0 +1,46 @@
+"""bench/gesture_flow.py: the training command each recipe gives, and the report's rows."""
+
+from bench_scripts import load
+
+
+def test_recipes_give_their_training_command_and_tag(tmp_path, monkeypatch):
+    gf = load("gesture_flow")
+    calls = []
+    monkeypatch.setattr(gf, "miburi", lambda *args: calls.append(list(args)))
+    monkeypatch.setattr(gf, "REPO", tmp_path)
+    a = gf.parse_args(["--from-study", "--runs", "runs", "--records", "records"])
+    gf.train(a, "flownets")
+    cmd = calls[-1]
+    assert gf.tag(a, "flownets") == "flownets-ft" and cmd[cmd.index("--out") + 1] == str(tmp_path / "runs" / "flownets-ft")
+    assert cmd[cmd.index("--init") + 1] == str(tmp_path / "models" / "flow" / "study" / "flownets.safetensors")
+    assert "--weight-init" not in cmd and cmd[cmd.index("--steps") + 1] == "20000"
+    assert cmd[cmd.index("--dataset") + 1] == "gestures:data/miburi_v2_320:train+chairs:data/chairs_study:train"
+    assert cmd[cmd.index("--val") + 1] == "gestures:data/miburi_v2_320_seed2:all"  # never the unseen people
+
+    a = gf.parse_args(["--variant", "gest-decay", "--gestures-only", "--steps", "2000", "--lr", "1e-4"])
+    gf.train(a, "flownext32")
+    cmd = calls[-1]
+    assert gf.tag(a, "flownext32") == "flownext32-gest-decay"
+    assert cmd[cmd.index("--dataset") + 1] == "gestures:data/miburi_v2_320:train"
+    assert (cmd[cmd.index("--steps") + 1], cmd[cmd.index("--lr") + 1]) == ("2000", "1e-4")
+    assert cmd[cmd.index("--weight-init") + 1] == "flownet" and "--init" not in cmd
+
+    (tmp_path / "runs" / "flownets-ft").mkdir(parents=True)
+    (tmp_path / "runs" / "flownets-ft" / "last.ckpt").write_bytes(b"")
+    gf.train(gf.parse_args(["--from-study", "--runs", "runs", "--records", "records"]), "flownets")
+    assert "--resume" in calls[-1] and "--init" not in calls[-1]  # a killed run continues, its recipe in its checkpoint
+
+
+def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeypatch):
+    gf = load("gesture_flow")
+    monkeypatch.setattr(gf, "REPO", tmp_path)
+    a = gf.parse_args(["--records", "records", "--plot", "docs/img/g.png", "--results", "docs/results.md"])
+    (tmp_path / "records").mkdir()
+    scores = {"dis-medium": {"steps": None, "val": {"mean_epe_person": 0.15}, "unseen": {"mean_epe": 0.35, "mean_epe_person": 0.14},
+                             "chairs": {"mean_epe": 2.28}},
+              "flownets-ft": {"steps": 2000, "unseen": {"mean_epe": 0.5, "mean_epe_person": 0.3}, "chairs": {"mean_epe": 4.0}}}
+    text = gf.report(a, scores, {"ms": {"dis-medium": 12.04}, "date": "2026-12-21T10:00", "threads": 1})
+    rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ") and "method" not in line}
+    assert rows["dis-medium"] == "| dis-medium | – | 0.150 | 0.140 | 0.350 | 2.28 | 12.0 |"
+    assert rows["flownets-ft"] == "| flownets-ft | 2000 | – | 0.300 | 0.500 | 4.00 | – |"  # scored before the column existed
+    assert text.startswith(gf.BEGIN) and text.endswith(gf.END) and (tmp_path / "docs" / "img" / "g.png").exists()
