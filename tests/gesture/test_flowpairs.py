@@ -68,3 +68,42 @@ def test_a_flow_network_trains_on_the_gestures(generated, tmp_path):
     assert main(["flow", "train", "--model", "flownets", "--width", "0.125", "--dataset", f"gestures:{generated}:all",
                  "--steps", "2", "--batch", "2", "--crop", "32x48", "--workers", "0", "--out", str(out), "--quiet"]) == 0
     assert (out / "model.safetensors").stat().st_size > 0
+    assert (generated / "cache" / "pairs-all-s10.npy").is_file()  # training decodes the pairs once, into the cache
+
+
+def test_the_pair_cache_gives_the_decoded_pairs_and_follows_the_videos(generated, tmp_path, capsys):
+    import os
+    import pickle
+    import shutil
+
+    from miburi.gesture.data.flowpairs import GesturePairs
+
+    copy = tmp_path / "copy"
+    shutil.copytree(generated, copy, ignore=shutil.ignore_patterns("cache"))
+    plain = GesturePairs(copy, "all", stride=3)
+    cached = GesturePairs(copy, "all", stride=3)
+    cached.prepare_random_access(progress=False)
+    path = copy / "cache" / "pairs-all-s3.npy"
+    assert path.is_file() and len(plain) > 2
+    for i in reversed(range(len(plain))):  # out of clip order, as training draws
+        for a, b in zip(plain[i], cached[i], strict=True):
+            assert np.array_equal(a.numpy(), b.numpy())
+    assert np.array_equal(cached.masks(1)["person"], plain.masks(1)["person"])
+    again = pickle.loads(pickle.dumps(cached))  # a loader process maps the cache itself
+    assert np.array_equal(again[2][0].numpy(), plain[2][0].numpy())
+
+    built = path.stat().st_mtime_ns
+    GesturePairs(copy, "all", stride=3).prepare_random_access(progress=False)
+    assert path.stat().st_mtime_ns == built  # kept: the same videos and pairs
+    video = sorted((copy / "videos").rglob("*.mp4"))[0]
+    os.utime(video, ns=(built + 10**9, built + 10**9))  # a regenerated clip
+    GesturePairs(copy, "all", stride=3).prepare_random_access(progress=False)
+    assert path.stat().st_mtime_ns != built
+
+    ro = tmp_path / "ro"
+    shutil.copytree(generated, ro, ignore=shutil.ignore_patterns("cache"))
+    (ro / "cache").write_text("not a folder")  # the cache cannot be written: pairs are decoded per draw
+    slow = GesturePairs(ro, "all", stride=3)
+    slow.prepare_random_access(progress=False)
+    assert "no pair cache" in capsys.readouterr().out
+    assert np.array_equal(slow[1][1].numpy(), plain[1][1].numpy())

@@ -53,6 +53,14 @@ class FlowConcat(ConcatDataset):
         return self.datasets[which].masks(index - start, **kw)
 
 
+def prepare_random_access(dataset: Dataset, *, progress: bool = True) -> None:
+    """Let every member that is slow to index at random (`prepare_random_access()`: a generated
+    gesture set decodes a clip per draw) get ready for training's shuffled draws."""
+    for member in getattr(dataset, "datasets", None) or [dataset]:
+        if hasattr(member, "prepare_random_access"):
+            member.prepare_random_access(progress=progress)
+
+
 def parse_dataset_spec(spec: str) -> Dataset:
     """A data set for `spec`; a sum of several is a :class:`FlowConcat` (names kept in order)."""
     return GRAMMAR.parse(spec)

@@ -43,10 +43,12 @@ def _merge_resumed(cfg: TrainConfig, ckpt: dict, path: Path, explicit: set[str] 
 
 def _datasets(cfg: TrainConfig):
     from miburi.flow.data import parse_dataset_spec
+    from miburi.flow.data.spec import prepare_random_access
 
     train_set = parse_dataset_spec(cfg.dataset)
     if len(train_set) == 0:
         raise MiburiError(f"{cfg.dataset}: no training pairs")
+    prepare_random_access(train_set, progress=cfg.progress)
     val_set = parse_dataset_spec(cfg.val) if cfg.val else None
     return train_set, val_set
 

@@ -37,7 +37,7 @@ class GesturePairs(Dataset):
     def __init__(self, root: str | Path, split: str = "test", *, stride: int = STRIDE) -> None:
         if stride < 1:
             raise MiburiError(f"stride must be >= 1, got {stride}")
-        self.root = Path(root)
+        self.root, self.split, self.stride = Path(root), split, stride
         data = load_miburi(self.root, split)
         self.clips, self.samples, self.names = [], [], []
         for it in data.items:
@@ -54,6 +54,27 @@ class GesturePairs(Dataset):
             raise MiburiError(f"{self.root}: no frame pairs in split {split!r}")
         self._frames: tuple[int, np.ndarray] | None = None  # the last decoded clip: pairs come in clip order
         self._flow: tuple[int, np.ndarray] | None = None  # the last sample's exact flow, for masks(i) after self[i]
+        self._pairs_path: Path | None = None  # the pair cache, once prepare_random_access() has made it
+        self._pairs: np.ndarray | None = None
+
+    def prepare_random_access(self, *, progress: bool = True) -> None:
+        """Before pairs are drawn at random (training): decode them once into the pair cache
+        (`paircache`), ROOT/cache/pairs-SPLIT-sSTRIDE.npy; without it every draw decodes its clip."""
+        from .paircache import build_pairs
+
+        path = self.root / "cache" / f"pairs-{self.split}-s{self.stride}.npy"
+        self._pairs_path = build_pairs(path, [c.path for c in self.clips], self.samples, progress=progress)
+
+    def __getstate__(self) -> dict:  # loader processes map the cache themselves
+        return {**self.__dict__, "_pairs": None, "_frames": None}
+
+    def _pair(self, index: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if self._pairs_path is None:
+            return None
+        if self._pairs is None:
+            self._pairs = np.load(self._pairs_path, mmap_mode="r")
+        pair = np.asarray(self._pairs[index])
+        return pair[0], pair[1]
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -69,12 +90,18 @@ class GesturePairs(Dataset):
 
     def load(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """uint8 (H,W,3) x2, float32 (H,W,2) in pixels of the video, bool (H,W) valid (all)."""
-        k, t = self.samples[index % len(self)]
-        frames = self._clip_frames(k)
-        if t + 1 >= len(frames):
-            raise DataError(f"{self.clips[k].path}: {len(frames)} frames decoded, the ground truth has more")
-        flow = self._exact_flow(index % len(self), frames.shape[2], frames.shape[1])
-        return frames[t], frames[t + 1], flow, np.ones(flow.shape[:2], bool)
+        index %= len(self)
+        cached = self._pair(index)
+        if cached is not None:
+            img1, img2 = cached
+        else:
+            k, t = self.samples[index]
+            frames = self._clip_frames(k)
+            if t + 1 >= len(frames):
+                raise DataError(f"{self.clips[k].path}: {len(frames)} frames decoded, the ground truth has more")
+            img1, img2 = frames[t], frames[t + 1]
+        flow = self._exact_flow(index, img1.shape[1], img1.shape[0])
+        return img1, img2, flow, np.ones(flow.shape[:2], bool)
 
     def _exact_flow(self, index: int, w: int, h: int) -> np.ndarray:
         if self._flow is None or self._flow[0] != index:
@@ -94,7 +121,8 @@ class GesturePairs(Dataset):
 
         gt, frame = self._gt(index % len(self))
         k, _ = self.samples[index % len(self)]
-        h, w = self._clip_frames(k).shape[1:3]
+        cached = self._pair(index % len(self))
+        h, w = cached[0].shape[:2] if cached is not None else self._clip_frames(k).shape[1:3]
         person = gt.person_mask(frame)
         if person.shape != (h, w):
             person = cv2.resize(person.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)
