@@ -53,8 +53,10 @@ def parse_args(argv=None):
     p.add_argument("--steps", type=int, default=20000,
                    help="the schedule's length (halved at 1/2, 2/3, 5/6): --steps 2000 decays within the budget")
     p.add_argument("--gestures-only", action="store_true", help="no Chairs-synth pairs in the training mix")
+    p.add_argument("--augment", default="flownet", choices=["flownet", "geometric", "none"],
+                   help="`flow train --augment`: none trains on the pairs as the camera gives them (crops only)")
     p.add_argument("--variant", default="",
-                   help="a tag suffix for runs whose --lr/--steps/--gestures-only differ from the equal-budget recipe")
+                   help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
                    help="also score and time each network on frames at 160x120 (its flow resized back: the midway "
                         "resolution the TSN, which pools the field by 2, can take)")
@@ -82,7 +84,7 @@ def train(a, model: str) -> None:
         cmd += ["--model", model, "--width", a.width, *start,
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
-                "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0"]
+                "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment]
     miburi(*cmd)
     keep_run(out, REPO / a.records / tag(a, model))
 

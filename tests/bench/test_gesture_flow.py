@@ -24,6 +24,7 @@ def test_recipes_give_their_training_command_and_tag(tmp_path, monkeypatch):
     assert cmd[cmd.index("--dataset") + 1] == "gestures:data/miburi_v2_320:train"
     assert (cmd[cmd.index("--steps") + 1], cmd[cmd.index("--lr") + 1]) == ("2000", "1e-4")
     assert cmd[cmd.index("--weight-init") + 1] == "flownet" and "--init" not in cmd
+    assert cmd[cmd.index("--augment") + 1] == "flownet"  # FlowNet's, unless a variant says otherwise
 
     (tmp_path / "runs" / "flownets-ft").mkdir(parents=True)
     (tmp_path / "runs" / "flownets-ft" / "last.ckpt").write_bytes(b"")
