@@ -148,7 +148,8 @@ def time_all(a, nets: dict[str, Path]) -> dict:
 def report(a, scores: dict, timing: dict | None) -> str:
     rows = []
     for name, s in scores.items():
-        ms = (timing or {}).get("ms", {}).get(name)
+        ms = (timing or {}).get("ms", {})
+        ms = ms.get(name, ms.get(arch_key(name)))
         steps = s.get("steps")
         val = s.get("val", {}).get("mean_epe_person")
         rows.append(f"| {name} | {steps if steps is not None else '–'} | " + (f"{val:.3f}" if val is not None else "–")
@@ -164,7 +165,8 @@ def report(a, scores: dict, timing: dict | None) -> str:
         f"EPE on the validation people (`gestures:{a.val}:all`: they choose what ships), on the unseen people "
         f"(`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
         f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
-        "resized back to 320x240; ms per 320x240 pair (resizing included), methods alternating in one process. "
+        "resized back to 320x240; ms per 320x240 pair (resizing included; one run per network: weights do not change it), "
+        "methods alternating in one process. "
         "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts; a row "
         "with a further suffix is a recipe variant of one network (its card in the records says how it differs).", "",
         "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
@@ -189,6 +191,13 @@ def plot(a, models: list[str]) -> None:
     fig.tight_layout()
     (REPO / a.plot).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(REPO / a.plot, dpi=110)
+
+
+def arch_key(name: str) -> str:
+    """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
+    `flownets@160x120`."""
+    net, _, size = name.partition("@")
+    return net.split("-")[0] + (f"@{size}" if size else "")
 
 
 def _machine() -> str:
@@ -225,7 +234,10 @@ def main(argv=None) -> int:
             scores[f"{m}-chairs"] = score(a, f"{m}-chairs", REPO / "models" / "flow" / "study" / f"{m}.safetensors")
     for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
-    every_net = {d.name: d / "model.safetensors" for d in sorted((REPO / a.runs).glob("*")) if (d / "model.safetensors").exists()}
+    every_net = {}  # one trained run per architecture: weights do not change the time
+    for d in sorted((REPO / a.runs).glob("*")):
+        if (d / "model.safetensors").exists():
+            every_net.setdefault(arch_key(d.name), d / "model.safetensors")
     timing_path = REPO / a.records / "timing.json"
     timing = time_all(a, every_net) if a.time and (a.time_only or not a.report_only) and every_net else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)

@@ -40,8 +40,11 @@ def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeyp
     scores = {"dis-medium": {"steps": None, "val": {"mean_epe_person": 0.15}, "unseen": {"mean_epe": 0.35, "mean_epe_person": 0.14},
                              "chairs": {"mean_epe": 2.28}},
               "flownets-ft": {"steps": 2000, "unseen": {"mean_epe": 0.5, "mean_epe_person": 0.3}, "chairs": {"mean_epe": 4.0}}}
-    text = gf.report(a, scores, {"ms": {"dis-medium": 12.04}, "date": "2026-12-21T10:00", "threads": 1})
+    scores["flownets-ft-noaug@160x120"] = {**scores["flownets-ft"], "steps": 6000}
+    timing = {"ms": {"dis-medium": 12.04, "flownets@160x120": 9.0}, "date": "2026-12-21T10:00", "threads": 1}
+    text = gf.report(a, scores, timing)
     rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ") and "method" not in line}
     assert rows["dis-medium"] == "| dis-medium | – | 0.150 | 0.140 | 0.350 | 2.28 | 12.0 |"
     assert rows["flownets-ft"] == "| flownets-ft | 2000 | – | 0.300 | 0.500 | 4.00 | – |"  # scored before the column existed
+    assert rows["flownets-ft-noaug@160x120"].endswith("| 9.0 |")  # the network's time at that size, whatever its weights
     assert text.startswith(gf.BEGIN) and text.endswith(gf.END) and (tmp_path / "docs" / "img" / "g.png").exists()
