@@ -18,6 +18,7 @@ import argparse
 import datetime as dt
 import json
 import os
+import re
 import statistics
 import sys
 from pathlib import Path
@@ -43,7 +44,7 @@ def parse_args(argv=None):
     p.add_argument("--results", default="docs/results.md")
     p.add_argument("--plot", default="docs/img/gesture_flow.png")
     p.add_argument("--models", default=",".join(MODELS))
-    p.add_argument("--width", default="0.25")
+    p.add_argument("--width", default="0.25", help="network width (a run at another width says so in --variant: -wX)")
     p.add_argument("--weight-init", default="flownet", help="how every network starts (miburi flow train --weight-init)")
     p.add_argument("--from-study", action="store_true",
                    help="fine-tune each network from its flow-study Chairs weights (models/flow/study/NET) instead of "
@@ -195,9 +196,10 @@ def plot(a, models: list[str]) -> None:
 
 def arch_key(name: str) -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
-    `flownets@160x120`."""
+    `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`)."""
     net, _, size = name.partition("@")
-    return net.split("-")[0] + (f"@{size}" if size else "")
+    width = re.search(r"-w(\d*\.\d+)", net)
+    return net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + (f"@{size}" if size else "")
 
 
 def _machine() -> str:

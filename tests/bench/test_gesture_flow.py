@@ -47,4 +47,5 @@ def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeyp
     assert rows["dis-medium"] == "| dis-medium | – | 0.150 | 0.140 | 0.350 | 2.28 | 12.0 |"
     assert rows["flownets-ft"] == "| flownets-ft | 2000 | – | 0.300 | 0.500 | 4.00 | – |"  # scored before the column existed
     assert rows["flownets-ft-noaug@160x120"].endswith("| 9.0 |")  # the network's time at that size, whatever its weights
+    assert gf.arch_key("flownets-w0.125-noaug-6k@160x120") == "flownets-w0.125@160x120"  # but not whatever its width
     assert text.startswith(gf.BEGIN) and text.endswith(gf.END) and (tmp_path / "docs" / "img" / "g.png").exists()
