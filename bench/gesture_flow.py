@@ -64,6 +64,9 @@ def parse_args(argv=None):
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=20, help="timed forwards per method and round")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--viz", nargs="*", metavar="WEIGHTS",
+                   help="only a picture (docs/img/gesture_flow_viz.png): one validation pair's exact flow beside "
+                        "DIS-medium's and these networks' (default: the shipped gesture network and its Chairs start)")
     p.add_argument("--time-only", action="store_true",
                    help="only the timing of every trained run (every other job paused), then the report")
     p.add_argument("--no-time", dest="time", action="store_false", help="skip the timing")
@@ -194,6 +197,51 @@ def plot(a, models: list[str]) -> None:
     fig.savefig(REPO / a.plot, dpi=110)
 
 
+def viz(a, weights: list[str]) -> None:
+    """The validation pair whose person moves most: frame, exact flow, then each method's flow in
+    one colour scale (the exact flow's largest motion)."""
+    import matplotlib
+    import numpy as np
+    import torch
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from miburi.cli.flow import with_gesture_data
+    from miburi.flow.data.spec import parse_dataset_spec
+    from miburi.flow.methods import load_method
+    from miburi.flow.viz import flow_to_color
+
+    with_gesture_data()
+    ds = parse_dataset_spec(f"gestures:{a.val}:all")
+    best, best_i = -1.0, 0
+    for i in range(0, len(ds), 5):
+        _, _, gt, _ = ds[i]
+        person = ds.masks(i, boundary=False)["person"]
+        motion = float(gt.norm(dim=0).numpy()[person].mean()) if person.any() else 0.0
+        if motion > best:
+            best, best_i = motion, i
+    img1, img2, gt, _ = ds[best_i]
+    methods = {"DIS-medium": load_method("dis-medium")} | {f"{Path(w).parent.name}/{Path(w).stem}": load_method(weights=w) for w in weights}
+    top = float(gt.norm(dim=0).max())
+    panels = [("frame 1", (img1.permute(1, 2, 0).numpy() * (255 if img1.max() <= 1 else 1)).astype(np.uint8)),
+              ("exact flow", flow_to_color(gt.permute(1, 2, 0).numpy(), max_flow=top))]
+    with torch.inference_mode():
+        for name, m in methods.items():
+            flow = m(img1[None], img2[None])["flow"][0]
+            epe = float((flow - gt).norm(dim=0).mean())
+            panels.append((f"{name} (EPE {epe:.2f})", flow_to_color(flow.permute(1, 2, 0).numpy(), max_flow=top)))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 2.9))
+    for ax, (title, im) in zip(axes, panels, strict=True):
+        ax.imshow(im), ax.set_title(title, fontsize=8), ax.axis("off")
+    fig.suptitle(f"{ds.names[best_i]} (validation people): colour = direction, saturation = speed up to {top:.1f} px",
+                 fontsize=9)
+    fig.tight_layout()
+    out = REPO / "docs" / "img" / "gesture_flow_viz.png"
+    fig.savefig(out, dpi=100)
+    print(f"{out}: written")
+
+
 def arch_key(name: str) -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
     `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`)."""
@@ -210,6 +258,10 @@ def _machine() -> str:
 
 def main(argv=None) -> int:
     a = parse_args(argv)
+    if a.viz is not None:
+        viz(a, a.viz or [str(REPO / "models" / "flow" / "flownets_w0.25_gestures.safetensors"),
+                         str(REPO / "models" / "flow" / "study" / "flownets.safetensors")])
+        return 0
     if a.time_only:
         a.report_only, a.time = True, True
     models = a.models.split(",")

@@ -30,10 +30,15 @@ def cpu_name() -> str:
 
 
 def machine_description() -> str:
-    """One line naming where numbers came from: CPU/GPU, cores, threads, torch build."""
+    """One line naming where numbers came from: CPU/GPU, cores, bf16 units (a CPU name such as
+    "AMD EPYC" covers machines with and without them, and they change every network's time),
+    threads, torch build."""
+    from miburi.flow.precision import cpu_has_bf16
+
     cores = usable_cores()
     gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
-    return f"{cpu_name()} ({cores} cores, {torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
+    units = "bf16 units" if cpu_has_bf16() else "no bf16 units"
+    return f"{cpu_name()} ({cores} cores, {units}, {torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
 
 
 def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_dataset: str | None) -> dict:
