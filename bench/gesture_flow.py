@@ -127,6 +127,7 @@ def score(a, name: str, weights: Path | None, size: str | None = None) -> dict:
 
 def time_all(a, nets: dict[str, Path]) -> dict:
     """Seconds per 320x240 pair, methods alternating round by round in one process."""
+    import cv2
     import torch
 
     from miburi.flow.evaluate import measure_runtime
@@ -134,6 +135,7 @@ def time_all(a, nets: dict[str, Path]) -> dict:
     from miburi.flow.resized import AtSize
 
     torch.set_num_threads(a.threads)
+    cv2.setNumThreads(a.threads)  # DIS on as many threads as the networks
     methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
     if a.half:
         methods |= {f"{n}@{HALF}": AtSize(load_method(weights=str(w)), (160, 120)).eval() for n, w in nets.items()}
