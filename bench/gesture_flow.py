@@ -191,7 +191,10 @@ def plot(a, models: list[str]) -> None:
         curve = val_curve(REPO / a.records / m / "log.jsonl")
         if curve:
             ax.plot(sorted(curve), [curve[s] for s in sorted(curve)], "-o", ms=3, label=m)
-    ax.set_xlabel("step"), ax.set_ylabel("val EPE, validation people (px)")
+    zero = REPO / a.records / "scores" / "zero.json"
+    if zero.exists() and "val" in (z := json.loads(zero.read_text())):
+        ax.axhline(z["val"]["mean_epe"], color="k", ls=":", lw=1, label="zero flow")
+    ax.set_xlabel("step"), ax.set_ylabel("val EPE over the frame, validation people (px)")
     ax.set_title("flow trained on gestures + Chairs-synth")
     ax.legend(fontsize=8)
     fig.tight_layout()
