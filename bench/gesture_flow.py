@@ -147,7 +147,7 @@ def time_all(a, nets: dict[str, Path]) -> dict:
               "size": "320x240", "rounds": 3, "repeats": a.repeats,
               "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
               "ms_rounds": {n: [round(1e3 * x, 2) for x in t] for n, t in times.items()}}
-    write_record(REPO / a.records / "timing.json", record)
+    write_record(REPO / a.records / timing_name(a.threads), record)
     return record
 
 
@@ -247,6 +247,11 @@ def viz(a, weights: list[str]) -> None:
     print(f"{out}: written")
 
 
+def timing_name(threads: int) -> str:
+    """timing.json for one thread a method (the pipeline's: one flow field per core), else its own file."""
+    return "timing.json" if threads == 1 else f"timing-{threads}threads.json"
+
+
 def arch_key(name: str) -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
     `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`)."""
@@ -297,7 +302,7 @@ def main(argv=None) -> int:
     for d in sorted((REPO / a.runs).glob("*")):
         if (d / "model.safetensors").exists():
             every_net.setdefault(arch_key(d.name), d / "model.safetensors")
-    timing_path = REPO / a.records / "timing.json"
+    timing_path = REPO / a.records / timing_name(a.threads)
     timing = time_all(a, every_net) if a.time and (a.time_only or not a.report_only) and every_net else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)
     replace_section(REPO / a.results, report(a, scores, timing), begin=BEGIN, end=END,
