@@ -1,15 +1,20 @@
 """Flow trained for gestures (issue 19, item 2): the five study networks at one budget on generated
 gesture pairs with their exact flow, mixed with Chairs-synth so they stay general.
 
-Each network trains from scratch (`--weight-init`, default flownet: docs/results.md, "The no-motion
-plateau") on `gestures:TRAIN:train` (every 10th frame pair of the training people's clips, 320x240)
-plus Chairs-synth, crop 128x192 (the plateau study's), batch 8, Adam 3e-4, seed 0, validated on the validation people
-(generator seed 2). Then each is scored on the unseen people (seed 1: person EPE, the number
-recognition needs) and on Chairs-synth test (item 4), and timed per 320x240 pair alternately with
-DIS-medium and the shipped dis-medium-s4 in one process (`--threads` each). Runs resume; logs, cards
-and scores go to docs/records/gesture_flow/, the report to docs/results.md. Usage:
-    nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 [--models a,b] [--from-study] [--half] [--stop-at 2000]
-        [--no-time | --report-only | --time-only]   (the timing covers every trained run under --runs)
+Each network trains (from scratch with `--weight-init`, or from its flow-study Chairs weights with
+`--from-study`) on `gestures:TRAIN:train` (every 10th frame pair of the training people's clips,
+320x240) plus Chairs-synth, crop 128x192 (the plateau study's), batch 8, Adam, seed 0, validated on
+the validation people (generator seed 2), who also choose what ships. Then each is scored on the
+validation and unseen people (person EPE, the number recognition needs) and on Chairs-synth test
+(item 4), and timed per 320x240 pair alternately with DIS-medium and the shipped dis-medium-s4 in
+one process (`--threads` each). Runs resume; logs, cards and scores go to docs/records/gesture_flow/,
+the report to docs/results.md. The rows of docs/results.md came from:
+    P="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --from-study --no-time --half"
+    $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
+    $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
+    $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
+    .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
+    .venv/bin/python bench/gesture_flow.py --viz | --report-only
 """
 
 from __future__ import annotations
