@@ -14,7 +14,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
-    .venv/bin/python bench/gesture_flow.py --viz | --report-only
+    .venv/bin/python bench/gesture_flow.py --viz | --gap | --report-only
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
 CLASSICAL = ["dis-medium", "dis-medium-s4"]  # DIS-medium: the issue's target; -s4: the shipped flow
 BEGIN, END = "<!-- gesture-flow:begin -->", "<!-- gesture-flow:end -->"
+SHIPPED = REPO / "models" / "flow" / "flownets_w0.25_gestures.safetensors"  # the network this study ships
 
 
 def parse_args(argv=None):
@@ -72,10 +73,18 @@ def parse_args(argv=None):
     p.add_argument("--viz", nargs="*", metavar="WEIGHTS",
                    help="only a picture (docs/img/gesture_flow_viz.png): one validation pair's exact flow beside "
                         "DIS-medium's and these networks' (default: the shipped gesture network and its Chairs start)")
+    p.add_argument("--gap", action="store_true",
+                   help="only where the shipped network's person error is, by true speed, against DIS-medium and its "
+                        "Chairs start, and how much motion each puts on the still background (gap.json)")
     p.add_argument("--time-only", action="store_true",
                    help="only the timing of every trained run (every other job paused), then the report")
     p.add_argument("--no-time", dest="time", action="store_false", help="skip the timing")
     return p.parse_args(argv)
+
+
+def study(model: str) -> Path:
+    """The flow study's Chairs-only weights of `model`, where every --from-study run starts."""
+    return REPO / "models" / "flow" / "study" / f"{model}.safetensors"
 
 
 def tag(a, model: str) -> str:
@@ -88,7 +97,7 @@ def train(a, model: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        start = ["--init", str(REPO / "models" / "flow" / "study" / f"{model}.safetensors")] if a.from_study else [
+        start = ["--init", str(study(model))] if a.from_study else [
             "--weight-init", a.weight_init]
         cmd += ["--model", model, "--width", a.width, *start,
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
@@ -257,6 +266,57 @@ def timing_name(threads: int) -> str:
     return "timing.json" if threads == 1 else f"timing-{threads}threads.json"
 
 
+BINS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0, float("inf"))  # px of true motion
+
+
+def gap(a) -> None:
+    """Per-pixel errors over ~60 validation pairs spread through the set: on the person by the
+    true speed of each pixel, and the mean speed each method gives the background."""
+    import numpy as np
+    import torch
+
+    from miburi.cli.flow import with_gesture_data
+    from miburi.flow.data.spec import parse_dataset_spec
+    from miburi.flow.methods import load_method
+
+    torch.set_num_threads(a.threads)
+    with_gesture_data()
+    ds = parse_dataset_spec(f"gestures:{a.val}:all")
+    methods = {"dis-medium": load_method("dis-medium"), "shipped": load_method(weights=str(SHIPPED)),
+               "chairs start": load_method(weights=str(study("flownets")))}
+    person_err = {m: [[] for _ in BINS[1:]] for m in methods}
+    counts, background, truth_bg = [0] * (len(BINS) - 1), {m: [] for m in methods}, []
+    with torch.inference_mode():
+        for i in range(0, len(ds), max(1, len(ds) // 60)):
+            img1, img2, gt, _ = ds[i]
+            person = torch.as_tensor(ds.masks(i, boundary=False)["person"])
+            speed = gt.norm(dim=0)
+            truth_bg.append(float(speed[~person].mean()))
+            which = [(speed >= lo) & (speed < hi) & person for lo, hi in zip(BINS, BINS[1:])]
+            for j, sel in enumerate(which):
+                counts[j] += int(sel.sum())
+            for m, method in methods.items():
+                flow = method(img1[None], img2[None])["flow"][0]
+                err = (flow - gt).norm(dim=0)
+                background[m].append(float(flow.norm(dim=0)[~person].mean()))
+                for j, sel in enumerate(which):
+                    person_err[m][j].append(err[sel])
+    total = sum(counts)
+    rows = []
+    for j, (lo, hi) in enumerate(zip(BINS, BINS[1:])):
+        row = {"true speed px": f"{lo:g}-{hi:g}", "share of person pixels": round(counts[j] / total, 4)}
+        for m in methods:
+            e = torch.cat(person_err[m][j])
+            row[f"{m} EPE"] = round(float(e.mean()), 3) if e.numel() else None
+        rows.append(row)
+    record = {"date": dt.date.today().isoformat(), "machine": _machine(), "dataset": f"gestures:{a.val}:all",
+              "pairs": len(truth_bg), "person_by_speed": rows,
+              "background_mean_speed_px": {"exact": round(float(np.mean(truth_bg)), 3),
+                                           **{m: round(float(np.mean(v)), 3) for m, v in background.items()}}}
+    write_record(REPO / a.records / "gap.json", record)
+    print(json.dumps(record, indent=1))
+
+
 def arch_key(name: str) -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
     `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`)."""
@@ -274,11 +334,13 @@ def _machine() -> str:
 def main(argv=None) -> int:
     a = parse_args(argv)
     if a.viz is not None:
-        viz(a, a.viz or [str(REPO / "models" / "flow" / "flownets_w0.25_gestures.safetensors"),
-                         str(REPO / "models" / "flow" / "study" / "flownets.safetensors")])
+        viz(a, a.viz or [str(SHIPPED), str(study("flownets"))])
+        return 0
+    if a.gap:
+        gap(a)
         return 0
     if a.time_only:
-        a.report_only, a.time = True, True
+        a.report_only = True
     models = a.models.split(",")
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
@@ -300,7 +362,7 @@ def main(argv=None) -> int:
                 scores[key] = json.loads(kept.read_text())
     if a.from_study:  # the starting point, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
         for m in a.models.split(","):
-            scores[f"{m}-chairs"] = score(a, f"{m}-chairs", REPO / "models" / "flow" / "study" / f"{m}.safetensors")
+            scores[f"{m}-chairs"] = score(a, f"{m}-chairs", study(m))
     for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
     every_net = {}  # one trained run per architecture: weights do not change the time
@@ -308,7 +370,8 @@ def main(argv=None) -> int:
         if (d / "model.safetensors").exists():
             every_net.setdefault(arch_key(d.name), d / "model.safetensors")
     timing_path = REPO / a.records / timing_name(a.threads)
-    timing = time_all(a, every_net) if a.time and (a.time_only or not a.report_only) and every_net else (
+    timed = a.time_only or (a.time and not a.report_only)
+    timing = time_all(a, every_net) if timed and every_net else (
         json.loads(timing_path.read_text()) if timing_path.exists() else None)
     replace_section(REPO / a.results, report(a, scores, timing), begin=BEGIN, end=END,
                     heading="### Flow trained for gestures (issue 19, item 2)")

@@ -57,24 +57,23 @@ class GesturePairs(Dataset):
         self._pairs_path: Path | None = None  # the pair cache, once prepare_random_access() has made it
         self._pairs: np.ndarray | None = None
 
-    def prepare_random_access(self, *, progress: bool = True) -> None:
+    def prepare_random_access(self, *, progress: bool = True, cache_dir: Path | None = None) -> None:
         """Before pairs are drawn at random (training): decode them once into the pair cache
-        (`paircache`), ROOT/cache/pairs-SPLIT-sSTRIDE.npy; without it every draw decodes its clip."""
+        (`paircache`), CACHE_DIR/pairs-SPLIT-sSTRIDE.npy (default ROOT/cache); without it every
+        draw decodes its clip."""
         from .paircache import build_pairs
 
-        path = self.root / "cache" / f"pairs-{self.split}-s{self.stride}.npy"
+        path = (cache_dir or self.root / "cache") / f"pairs-{self.split}-s{self.stride}.npy"
         self._pairs_path = build_pairs(path, [c.path for c in self.clips], self.samples, progress=progress)
 
     def __getstate__(self) -> dict:  # loader processes map the cache themselves
         return {**self.__dict__, "_pairs": None, "_frames": None}
 
-    def _pair(self, index: int) -> tuple[np.ndarray, np.ndarray] | None:
-        if self._pairs_path is None:
-            return None
-        if self._pairs is None:
+    def _cache(self) -> np.ndarray | None:
+        """The pair cache, memory-mapped on first use in each process; None without one."""
+        if self._pairs is None and self._pairs_path is not None:
             self._pairs = np.load(self._pairs_path, mmap_mode="r")
-        pair = np.asarray(self._pairs[index])
-        return pair[0], pair[1]
+        return self._pairs
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -91,9 +90,9 @@ class GesturePairs(Dataset):
     def load(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """uint8 (H,W,3) x2, float32 (H,W,2) in pixels of the video, bool (H,W) valid (all)."""
         index %= len(self)
-        cached = self._pair(index)
-        if cached is not None:
-            img1, img2 = cached
+        cache = self._cache()
+        if cache is not None:
+            img1, img2 = np.asarray(cache[index])
         else:
             k, t = self.samples[index]
             frames = self._clip_frames(k)
@@ -121,8 +120,8 @@ class GesturePairs(Dataset):
 
         gt, frame = self._gt(index % len(self))
         k, _ = self.samples[index % len(self)]
-        cached = self._pair(index % len(self))
-        h, w = cached[0].shape[:2] if cached is not None else self._clip_frames(k).shape[1:3]
+        cache = self._cache()
+        h, w = cache.shape[2:4] if cache is not None else self._clip_frames(k).shape[1:3]
         person = gt.person_mask(frame)
         if person.shape != (h, w):
             person = cv2.resize(person.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST).astype(bool)

@@ -1,7 +1,7 @@
 """A generated set's sampled frame pairs, decoded once, for training's random access.
 
-Training draws pairs in random order and every draw would decode its whole clip (~80 ms at
-320x240 on the 2-core EPYC: several times the network's own training step). The pairs' frames are
+Training draws pairs in random order and every draw would decode its whole clip: several times
+the network's own training step (`bench/pair_cache.py` measures both paths). The pairs' frames are
 decoded clip by clip into one uint8 array (.npy, memory-mapped), keyed on the videos and the pairs
 it holds, so a changed set is rebuilt rather than read stale. The exact flow is not kept: it is
 computed from the ground truth's affines in a few ms, exactly as without the cache.
@@ -35,22 +35,19 @@ def cache_key(videos: list[Path], samples: list[tuple[int, int]]) -> str:
     return h.hexdigest()
 
 
-def open_pairs(path: Path, key: str) -> np.ndarray | None:
-    """The cache at `path` if it holds `key`'s pairs, else None."""
-    meta = path.with_suffix(".json")
+def is_current(path: Path, key: str) -> bool:
+    """Whether the cache at `path` holds `key`'s pairs (its .json is written after the array)."""
     try:
-        if json.loads(meta.read_text()).get("key") != key:
-            return None
-        return np.load(path, mmap_mode="r")
+        return path.is_file() and json.loads(path.with_suffix(".json").read_text()).get("key") == key
     except (OSError, ValueError):
-        return None
+        return False
 
 
 def build_pairs(path: Path, videos: list[Path], samples: list[tuple[int, int]], *, progress: bool = True) -> Path | None:
     """Write the (N, 2, H, W, 3) frames of `samples` ((clip index, first frame) each) to `path`;
     None (and a note) when it cannot: clips of mixed sizes, or a folder it may not write."""
     key = cache_key(videos, samples)
-    if open_pairs(path, key) is not None:
+    if is_current(path, key):
         return path
     by_clip: dict[int, list[tuple[int, int]]] = {}
     for i, (k, t) in enumerate(samples):
@@ -75,9 +72,9 @@ def build_pairs(path: Path, videos: list[Path], samples: list[tuple[int, int]], 
     except _MixedSizes as exc:
         print(f"note: no pair cache ({exc}); pairs are decoded per draw", flush=True)
         return None
+    except DataError:
+        raise
     except (OSError, MiburiError) as exc:
-        if isinstance(exc, DataError):
-            raise
         print(f"note: no pair cache at {path} ({exc}); pairs are decoded per draw", flush=True)
         return None
     return path
