@@ -70,7 +70,12 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-w0.125": (" (width 0.125)", ["--weight-init", "flownet"], "0.125"),
             "flownet-w0.5": (" (width 0.5)", ["--weight-init", "flownet"], "0.5"),
             "flownet-gw4-plain": (" (plain conv1, 4 ch/group)",
-                                  ["--weight-init", "flownet", "--stem", "plain", "--group-width", "4"])}
+                                  ["--weight-init", "flownet", "--stem", "plain", "--group-width", "4"]),
+            "flownet-plain2": (" (plain conv1-conv2)", ["--weight-init", "flownet", "--stem", "plain-conv2"]),
+            "flownet-plain3": (" (plain conv1-conv3_1)", ["--weight-init", "flownet", "--stem", "plain-conv3_1"]),
+            "flownet-plain4": (" (plain conv1-conv4_1)", ["--weight-init", "flownet", "--stem", "plain-conv4_1"]),
+            "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
+            "flownet-geo": (" (geometric augmentation only)", ["--weight-init", "flownet", "--augment", "geometric"])}
 
 
 def run(a, model: str, init: str) -> None:
@@ -283,7 +288,9 @@ def report(a) -> str:
         "or the marked option differs (rows marked mean loss: also `--loss-reduction mean`; bn0: `--weight-init flownet-bn0`, each residual block "
         "starting as its shortcut; 4 ch/group: `--group-width 4`, every grouped conv with at least 4 channels per group; plain "
         "conv1: `--stem plain`, FlowNetS's 7x7 conv as the first layer; dense bottleneck: `--group-width 1024`, no "
-        "grouping; even: `--weight-init flownet-even`, every conv before a BatchNorm at one weight scale).", "",
+        "grouping; even: `--weight-init flownet-even`, every conv before a BatchNorm at one weight scale; plain "
+        "conv1-STAGE: `--stem plain-STAGE`, every stage through STAGE FlowNetS's plain conv and the network's "
+        "blocks after it; no / geometric augmentation: `--augment none` / `geometric`).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])

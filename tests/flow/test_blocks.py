@@ -71,3 +71,19 @@ def test_group_width_keeps_channels_per_group_and_plain_stem_keeps_flownets_conv
         create_model("flownets", width=0.25, group_width=4)
     with pytest.raises(MiburiError, match="takes no architecture options"):
         create_model("flownetc", width=0.25, stem="plain")
+
+
+def test_a_hybrid_stem_makes_the_leading_stages_plain_and_the_rest_blocks():
+    from miburi.errors import MiburiError
+    from miburi.flow.models import create_model
+    from miburi.flow.models.blocks import NeXtBlock, PlainBlock
+
+    hybrid = create_model("flownext32", width=0.25, stem="plain-conv3_1")
+    kinds = {name: type(getattr(hybrid.encoder, name)) for name in ("conv1", "conv2", "conv3", "conv3_1", "conv4", "conv6_1")}
+    assert kinds == {"conv1": PlainBlock, "conv2": PlainBlock, "conv3": PlainBlock, "conv3_1": PlainBlock,
+                     "conv4": NeXtBlock, "conv6_1": NeXtBlock}
+    assert hybrid.arch == {"stem": "plain-conv3_1"}
+    out = hybrid(torch.rand(1, 3, 64, 96), torch.rand(1, 3, 64, 96))
+    assert out["flow"].shape == (1, 2, 64, 96)
+    with pytest.raises(MiburiError, match="unknown stem"):
+        create_model("flownext32", width=0.25, stem="plain-conv7")

@@ -7,6 +7,7 @@ import sys
 from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
+from miburi.flow.models.encoder import STEMS
 from miburi.flow.models.init import INITS
 from miburi.utils.outputs import check_out_dir, check_out_file
 
@@ -15,9 +16,10 @@ from miburi.utils.outputs import check_out_dir, check_out_file
 _TRAIN_FLAGS = [
     ("--model", "model", dict(help="network to train (see `miburi flow models`)")),
     ("--width", "width", dict(type=positive_float, help="channel width multiplier (default 1.0)")),
-    ("--stem", "stem", dict(choices=["block", "plain"],
+    ("--stem", "stem", dict(choices=list(STEMS), metavar="{block,plain,plain-STAGE}",
                             help="conv1 as the encoder's block (default, the study's networks) or FlowNetS's plain "
-                                 "7x7 conv, as ImageNet ResNeXts start (docs/results.md, the plateau)")),
+                                 "7x7 conv, as ImageNet ResNeXts start; plain-STAGE (e.g. plain-conv3_1): every "
+                                 "stage through STAGE plain (docs/results.md, the plateau)")),
     ("--group-width", "group_width", dict(type=positive_int,
                                           help="NeXt blocks: at least N channels per group (ResNeXt's '4d'; default 1: "
                                                "32 groups, depthwise in the narrow first stages)")),

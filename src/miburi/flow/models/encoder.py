@@ -26,7 +26,19 @@ STAGES = (
 SKIPS = ("conv1", "conv2", "conv3_1", "conv4_1", "conv5_1", "conv6_1")
 
 
-STEMS = ("block", "plain")
+# "plain" keeps conv1 as FlowNetS's plain conv; "plain-STAGE" every stage through STAGE (a
+# hybrid encoder: which stages' blocks hold a network on the no-motion plateau, bench/plateau.py).
+STEMS = ("block", "plain", *(f"plain-{name}" for name, *_ in STAGES[1:]))
+
+
+def plain_stages(stem: str) -> int:
+    """How many leading stages a stem makes FlowNetS's plain conv."""
+    if stem not in STEMS:
+        raise ValueError(f"unknown stem {stem!r}; known: {', '.join(STEMS)}")
+    if stem == "block":
+        return 0
+    last = "conv1" if stem == "plain" else stem.removeprefix("plain-")
+    return [name for name, *_ in STAGES].index(last) + 1
 
 
 class Encoder(nn.Module):
@@ -36,13 +48,12 @@ class Encoder(nn.Module):
     def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6, stem: str = "block",
                  group_width: int = 1) -> None:
         super().__init__()
-        if stem not in STEMS:
-            raise ValueError(f"unknown stem {stem!r}; known: {', '.join(STEMS)}")
+        n_plain = plain_stages(stem)
         self.channels: dict[str, int] = {}
         cin = in_channels
-        for name, cout, kernel, stride in STAGES:
+        for i, (name, cout, kernel, stride) in enumerate(STAGES):
             cout = scaled(cout, width)
-            if name == "conv1" and stem == "plain":
+            if i < n_plain:
                 layer = PlainBlock(cin, cout, kernel=kernel, stride=stride)
             else:
                 layer = make_block(block, cin, cout, kernel=kernel, stride=stride, group_width=group_width)
