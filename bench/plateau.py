@@ -74,6 +74,9 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-plain2": (" (plain conv1-conv2)", ["--weight-init", "flownet", "--stem", "plain-conv2"]),
             "flownet-plain3": (" (plain conv1-conv3_1)", ["--weight-init", "flownet", "--stem", "plain-conv3_1"]),
             "flownet-plain4": (" (plain conv1-conv4_1)", ["--weight-init", "flownet", "--stem", "plain-conv4_1"]),
+            "flownet-wd0": (" (no weight decay)", ["--weight-init", "flownet", "--weight-decay", "0"]),
+            "flownet-gn": (" (GroupNorm)", ["--weight-init", "flownet", "--norm", "group"]),
+            "flownet-nonorm": (" (no norm)", ["--weight-init", "flownet", "--norm", "none"]),
             "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
             "flownet-geo": (" (geometric augmentation only)", ["--weight-init", "flownet", "--augment", "geometric"])}
 
@@ -290,7 +293,8 @@ def report(a) -> str:
         "conv1: `--stem plain`, FlowNetS's 7x7 conv as the first layer; dense bottleneck: `--group-width 1024`, no "
         "grouping; even: `--weight-init flownet-even`, every conv before a BatchNorm at one weight scale; plain "
         "conv1-STAGE: `--stem plain-STAGE`, every stage through STAGE FlowNetS's plain conv and the network's "
-        "blocks after it; no / geometric augmentation: `--augment none` / `geometric`).", "",
+        "blocks after it; no / geometric augmentation: `--augment none` / `geometric`; no weight decay: "
+        "`--weight-decay 0`; GroupNorm / no norm: `--norm group` / `none`, the blocks' BatchNorm replaced).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])

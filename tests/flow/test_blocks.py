@@ -87,3 +87,28 @@ def test_a_hybrid_stem_makes_the_leading_stages_plain_and_the_rest_blocks():
     assert out["flow"].shape == (1, 2, 64, 96)
     with pytest.raises(MiburiError, match="unknown stem"):
         create_model("flownext32", width=0.25, stem="plain-conv7")
+
+
+def test_norm_option_replaces_the_blocks_batchnorm_and_a_normless_residual_starts_as_its_shortcut():
+    from miburi.errors import MiburiError
+    from miburi.flow.models import create_model
+    from miburi.flow.models.blocks import NeXtBlock, ResBlock
+    from miburi.flow.models.init import init_weights
+
+    for norm, kind in (("group", torch.nn.GroupNorm), ("none", torch.nn.Identity)):
+        model = create_model("flownext32", width=0.25, norm=norm)
+        assert model.arch == {"norm": norm}
+        assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+        assert isinstance(model.encoder.conv2.body[0][1], kind)
+        out = model(torch.rand(2, 3, 64, 96), torch.rand(2, 3, 64, 96))
+        assert out["flow"].shape == (2, 2, 64, 96) and torch.isfinite(out["flow"]).all()
+    torch.manual_seed(0)
+    x = torch.randn(2, 16, 16, 16)
+    for block in (NeXtBlock(16, 32, kernel=3, stride=2, norm="none"), ResBlock(16, 32, kernel=3, stride=2, norm="none")):
+        block = init_weights(block, "flownet").eval()
+        assert block.body[-1][0].bias is not None
+        torch.testing.assert_close(block(x), torch.nn.functional.leaky_relu(block.shortcut(x), 0.1))
+    with pytest.raises(MiburiError, match="normalised blocks"):
+        create_model("flownets", width=0.25, norm="none")
+    with pytest.raises(MiburiError, match="unknown norm"):
+        create_model("flownext32", width=0.25, norm="layer")

@@ -7,6 +7,7 @@ import sys
 from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
+from miburi.flow.models.blocks import NORMS
 from miburi.flow.models.encoder import STEMS
 from miburi.flow.models.init import INITS
 from miburi.utils.outputs import check_out_dir, check_out_file
@@ -23,6 +24,9 @@ _TRAIN_FLAGS = [
     ("--group-width", "group_width", dict(type=positive_int,
                                           help="NeXt blocks: at least N channels per group (ResNeXt's '4d'; default 1: "
                                                "32 groups, depthwise in the narrow first stages)")),
+    ("--norm", "norm", dict(choices=list(NORMS),
+                            help="the block networks' normalisation: batch (default, the ImageNet blocks'), group "
+                                 "(GroupNorm: no batch statistics) or none (docs/results.md, the plateau)")),
     ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
                                                           "gestures:); their card sets --model and --width")),
     ("--weight-init", "weight_init", dict(choices=list(INITS),
@@ -125,7 +129,7 @@ def _model_of_init(args) -> None:
         if getattr(args, dest) is None and card.get(dest) is not None:
             setattr(args, dest, card[dest])
     for dest, value in (card.get("arch") or {}).items():
-        if dest in ("stem", "group_width") and getattr(args, dest) is None:
+        if dest in ("stem", "group_width", "norm") and getattr(args, dest) is None:
             setattr(args, dest, value)
 
 

@@ -25,21 +25,41 @@ class StridedPointwise(nn.Conv2d):
         return F.conv2d(x[:, :, ::sh, ::sw], self.weight, self.bias, groups=self.groups)
 
 
-def _cbr(cin: int, cout: int, kernel: int, stride: int = 1, groups: int = 1, act: bool = True) -> nn.Sequential:
+NORMS = ("batch", "group", "none")
+
+
+def _norm(channels: int, norm: str) -> nn.Module:
+    """BatchNorm (the ImageNet blocks'), GroupNorm (batch-independent statistics, for the tiny
+    maps of the deep stages), or none (the conv keeps its bias, as in FlowNetS)."""
+    if norm == "batch":
+        return nn.BatchNorm2d(channels)
+    if norm == "group":
+        return nn.GroupNorm(_groups(channels, 8, 4), channels)
+    return nn.Identity()
+
+
+def _cbr(cin: int, cout: int, kernel: int, stride: int = 1, groups: int = 1, act: bool = True,
+         norm: str = "batch") -> nn.Sequential:
     kind = StridedPointwise if kernel == 1 and stride > 1 else nn.Conv2d
-    layers: list[nn.Module] = [
-        tag(kind(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=False), NORMED),
-        nn.BatchNorm2d(cout),
-    ]
+    conv = kind(cin, cout, kernel, stride, (kernel - 1) // 2, groups=groups, bias=norm == "none")
+    layers: list[nn.Module] = [tag(conv, NORMED) if norm != "none" else conv, _norm(cout, norm)]
     if act:
         layers.append(nn.LeakyReLU(0.1, inplace=True))
     return nn.Sequential(*layers)
 
 
-def _shortcut(cin: int, cout: int, stride: int) -> nn.Module:
+def _residual_end(body: nn.Sequential, norm: str) -> None:
+    """Tag what closes a residual body: its norm layer, or without one its conv (which the
+    flownet init then starts at zero, so each block starts as its shortcut and depth does not
+    multiply the signal's variance)."""
+    last = body[-1]
+    tag(last[1] if norm != "none" else last[0], RESIDUAL_END)
+
+
+def _shortcut(cin: int, cout: int, stride: int, norm: str = "batch") -> nn.Module:
     if cin == cout and stride == 1:
         return nn.Identity()
-    return _cbr(cin, cout, 1, stride, act=False)
+    return _cbr(cin, cout, 1, stride, act=False, norm=norm)
 
 
 class PlainBlock(nn.Sequential):
@@ -52,11 +72,11 @@ class PlainBlock(nn.Sequential):
 class ResBlock(nn.Module):
     """ResNet basic block; the first conv keeps FlowNetS's kernel so the receptive field matches."""
 
-    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, norm: str = "batch") -> None:
         super().__init__()
-        self.body = nn.Sequential(_cbr(cin, cout, kernel, stride), _cbr(cout, cout, 3, act=False))
-        tag(self.body[-1][1], RESIDUAL_END)
-        self.shortcut = _shortcut(cin, cout, stride)
+        self.body = nn.Sequential(_cbr(cin, cout, kernel, stride, norm=norm), _cbr(cout, cout, 3, act=False, norm=norm))
+        _residual_end(self.body, norm)
+        self.shortcut = _shortcut(cin, cout, stride, norm)
         self.act = nn.LeakyReLU(0.1, inplace=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -82,16 +102,16 @@ class NeXtBlock(nn.Module):
     """
 
     def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, cardinality: int = 32,
-                 group_width: int = 1) -> None:
+                 group_width: int = 1, norm: str = "batch") -> None:
         super().__init__()
         mid = cout // 2 if cardinality <= 32 else cout
         self.body = nn.Sequential(
-            _cbr(cin, mid, 1),
-            _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality, group_width)),
-            _cbr(mid, cout, 1, act=False),
+            _cbr(cin, mid, 1, norm=norm),
+            _cbr(mid, mid, kernel, stride, groups=_groups(mid, cardinality, group_width), norm=norm),
+            _cbr(mid, cout, 1, act=False, norm=norm),
         )
-        tag(self.body[-1][1], RESIDUAL_END)
-        self.shortcut = _shortcut(cin, cout, stride)
+        _residual_end(self.body, norm)
+        self.shortcut = _shortcut(cin, cout, stride, norm)
         self.act = nn.LeakyReLU(0.1, inplace=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -105,17 +125,18 @@ class InceptionBlock(nn.Module):
     spatial op so the block downsamples like the conv it replaces.
     """
 
-    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int) -> None:
+    def __init__(self, cin: int, cout: int, *, kernel: int, stride: int, norm: str = "batch") -> None:
         super().__init__()
         q = cout // 4
         widths = [q, q, q, cout - 3 * q]
         red = max(8, q // 2)
         self.paths = nn.ModuleList(
             [
-                _cbr(cin, widths[0], 1, stride),
-                nn.Sequential(_cbr(cin, red, 1), _cbr(red, widths[1], kernel, stride)),
-                nn.Sequential(_cbr(cin, red, 1), _cbr(red, red, 3), _cbr(red, widths[2], 3, stride)),
-                nn.Sequential(nn.AvgPool2d(3, stride, 1, count_include_pad=False), _cbr(cin, widths[3], 1)),
+                _cbr(cin, widths[0], 1, stride, norm=norm),
+                nn.Sequential(_cbr(cin, red, 1, norm=norm), _cbr(red, widths[1], kernel, stride, norm=norm)),
+                nn.Sequential(_cbr(cin, red, 1, norm=norm), _cbr(red, red, 3, norm=norm),
+                              _cbr(red, widths[2], 3, stride, norm=norm)),
+                nn.Sequential(nn.AvgPool2d(3, stride, 1, count_include_pad=False), _cbr(cin, widths[3], 1, norm=norm)),
             ]
         )
 
@@ -135,11 +156,17 @@ BLOCKS = {
 GROUPED = ("next32", "next64")
 
 
-def make_block(kind: str, cin: int, cout: int, *, kernel: int, stride: int, group_width: int = 1) -> nn.Module:
+def make_block(kind: str, cin: int, cout: int, *, kernel: int, stride: int, group_width: int = 1,
+               norm: str = "batch") -> nn.Module:
     if kind not in BLOCKS:
         raise ValueError(f"unknown block type {kind!r}; known: {', '.join(BLOCKS)}")
+    if norm not in NORMS:
+        raise ValueError(f"unknown norm {norm!r}; known: {', '.join(NORMS)}")
+    kw = {} if norm == "batch" else {"norm": norm}
+    if kw and kind == "s":
+        raise ValueError(f"norm applies to the normalised blocks (res, inc, {', '.join(GROUPED)}), not {kind!r}")
     if group_width != 1:
         if kind not in GROUPED:
             raise ValueError(f"group_width applies to grouped blocks ({', '.join(GROUPED)}), not {kind!r}")
-        return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride, group_width=group_width)
-    return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride)
+        kw["group_width"] = group_width
+    return BLOCKS[kind](cin, cout, kernel=kernel, stride=stride, **kw)

@@ -46,7 +46,7 @@ class Encoder(nn.Module):
     7x7 conv too): full filters over both frames where motion is first seen."""
 
     def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6, stem: str = "block",
-                 group_width: int = 1) -> None:
+                 group_width: int = 1, norm: str = "batch") -> None:
         super().__init__()
         n_plain = plain_stages(stem)
         self.channels: dict[str, int] = {}
@@ -56,7 +56,8 @@ class Encoder(nn.Module):
             if i < n_plain:
                 layer = PlainBlock(cin, cout, kernel=kernel, stride=stride)
             else:
-                layer = make_block(block, cin, cout, kernel=kernel, stride=stride, group_width=group_width)
+                layer = make_block(block, cin, cout, kernel=kernel, stride=stride, group_width=group_width,
+                                   norm=norm)
             self.add_module(name, layer)
             self.channels[name] = cin = cout
 

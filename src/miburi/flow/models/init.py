@@ -25,6 +25,9 @@ block networks, whose signal the flownet init already keeps at unit scale).
 weights' scale, so only their direction learns, and Adam moves each weight by ~lr whatever its size:
 under He init a small-fan-in conv (a 1x1 over the 6 input channels, a depthwise 7x7: the NeXt and
 Inception blocks' convs) has large weights and so turns several times slower than a dense 3x3.
+Block networks built with `norm="none"` have no BatchNorm to tame a residual sum, so there the
+last conv of every residual body starts at zero under each flownet scheme (Fixup's and SkipInit's
+start: each block its shortcut).
 `torch` leaves PyTorch's defaults (what every network was trained with before session 15).
 """
 
@@ -71,7 +74,7 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
         role = getattr(conv, "flow_role", None)
         if role == RESAMPLE:
             continue  # flow up/down-sampling keeps its own init (a flow, not features)
-        if role == GATE:
+        if role in (GATE, RESIDUAL_END):  # a residual body's last conv where no norm follows it
             conv.weight.zero_()
         elif role == PREDICT:
             conv.weight.normal_(0.0, 0.1 / math.sqrt(fan_in(conv)))
