@@ -77,6 +77,12 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-wd0": (" (no weight decay)", ["--weight-init", "flownet", "--weight-decay", "0"]),
             "flownet-gn": (" (GroupNorm)", ["--weight-init", "flownet", "--norm", "group"]),
             "flownet-nonorm": (" (no norm)", ["--weight-init", "flownet", "--norm", "none"]),
+            "flownet-plain5": (" (plain conv1-conv5_1)", ["--weight-init", "flownet", "--stem", "plain-conv5_1"]),
+            "flownet-quiet": (" (quiet norms)", ["--weight-init", "flownet-quiet"]),
+            "flownet-plain5-nonorm": (" (plain conv1-conv5_1, no norm)",
+                                      ["--weight-init", "flownet", "--stem", "plain-conv5_1", "--norm", "none"]),
+            "flownet-plain5-gn": (" (plain conv1-conv5_1, GroupNorm)",
+                                  ["--weight-init", "flownet", "--stem", "plain-conv5_1", "--norm", "group"]),
             "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
             "flownet-geo": (" (geometric augmentation only)", ["--weight-init", "flownet", "--augment", "geometric"])}
 
@@ -294,7 +300,8 @@ def report(a) -> str:
         "grouping; even: `--weight-init flownet-even`, every conv before a BatchNorm at one weight scale; plain "
         "conv1-STAGE: `--stem plain-STAGE`, every stage through STAGE FlowNetS's plain conv and the network's "
         "blocks after it; no / geometric augmentation: `--augment none` / `geometric`; no weight decay: "
-        "`--weight-decay 0`; GroupNorm / no norm: `--norm group` / `none`, the blocks' BatchNorm replaced).", "",
+        "`--weight-decay 0`; GroupNorm / no norm: `--norm group` / `none`, the blocks' BatchNorm replaced; quiet norms: "
+        "`--weight-init flownet-quiet`, every norm layer's scale starting at 0.2).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
         "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])

@@ -108,3 +108,30 @@ def test_normed_convs_are_exactly_those_before_a_batchnorm():
             for a, b in zip(kids, kids[1:]):
                 if isinstance(a, nn.Conv2d):
                     assert (getattr(a, "flow_role", None) == NORMED) == isinstance(b, nn.BatchNorm2d)
+
+
+def test_quiet_init_starts_the_block_networks_deep_features_and_flow_at_the_plain_networks_scale():
+    from miburi.flow.models.init import QUIET
+
+    torch.manual_seed(0)
+    x1 = torch.rand(2, 3, 128, 192)
+    x2 = torch.roll(x1, 2, dims=-1)
+
+    def spreads(model):
+        seen = {}
+        hook = model.encoder.conv6_1.register_forward_hook(lambda m, i, o: seen.__setitem__("c6", float(o.std())))
+        with torch.no_grad():
+            flow = model(x1, x2)["flow"]
+        hook.remove()
+        return seen["c6"], float(flow.std())
+
+    torch.manual_seed(1)
+    loud = spreads(create_model("flownext32", width=0.25, init="flownet"))
+    torch.manual_seed(1)
+    quiet_model = create_model("flownext32", width=0.25, init="flownet-quiet")
+    quiet = spreads(quiet_model)
+    norms = [m for m in quiet_model.modules() if isinstance(m, nn.BatchNorm2d)]
+    assert len(norms) > 30 and all(torch.all(m.weight == QUIET) for m in norms)
+    plain = spreads(create_model("flownets", width=0.25, init="flownet"))
+    assert loud[0] > 3 * plain[0] and loud[1] > 3 * plain[1]  # BatchNorm resets every block to unit spread
+    assert quiet[0] < 3 * plain[0] and quiet[1] < 2 * plain[1]  # within the plain network's order

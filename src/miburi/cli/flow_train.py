@@ -33,7 +33,8 @@ _TRAIN_FLAGS = [
                                           help="how random weights start: flownet (default; signal-preserving, off "
                                                "FlowNet's no-motion plateau sooner: docs/results.md), flownet-bn0 "
                                                "(and every residual block starting as its shortcut), flownet-even "
-                                               "(and every conv before a BatchNorm at one weight scale) or torch's "
+                                               "(and every conv before a BatchNorm at one weight scale), flownet-quiet "
+                                               "(and every norm layer's scale at 0.2) or torch's "
                                                "defaults (the study's networks before session 15)")),
     ("--dataset", "dataset", dict(help="training set spec, e.g. chairs:ROOT:train")),
     ("--val", "val", dict(help="validation set spec, e.g. chairs:ROOT:test")),

@@ -25,6 +25,11 @@ block networks, whose signal the flownet init already keeps at unit scale).
 weights' scale, so only their direction learns, and Adam moves each weight by ~lr whatever its size:
 under He init a small-fan-in conv (a 1x1 over the 6 input channels, a depthwise 7x7: the NeXt and
 Inception blocks' convs) has large weights and so turns several times slower than a dense 3x3.
+`flownet-quiet` starts every norm layer's scale at 0.2, the spread of the input and of a plain
+FlowNetS's features under the flownet init: a BatchNorm resets its output to unit spread, so the
+block networks' deep features start 5-10x louder than FlowNetS's (conv6_1 1.03 against 0.10,
+diagnosis.json) and so does the flow their decoder predicts from them (1.6 px of image-driven
+noise against 0.2).
 Block networks built with `norm="none"` have no BatchNorm to tame a residual sum, so there the
 last conv of every residual body starts at zero under each flownet scheme (Fixup's and SkipInit's
 start: each block its shortcut).
@@ -38,14 +43,15 @@ import math
 import torch
 import torch.nn as nn
 
-INITS = ("flownet", "flownet-bn0", "flownet-even", "torch")
+INITS = ("flownet", "flownet-bn0", "flownet-even", "flownet-quiet", "torch")
 LEAKY = 0.1
 
 # Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
 PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
 RESIDUAL_END = "residual_end"  # the BatchNorm that closes a residual body
 NORMED = "normed"  # a conv whose output a BatchNorm normalises
-EVEN_FAN_IN = 64 * 3 * 3  # flownet-even: every normed conv starts with the weights' scale of this fan-in
+EVEN_FAN_IN = 64 * 3 * 3
+QUIET = 0.2  # flownet-quiet: every norm layer's scale at start, the spread of FlowNet's input (x - 0.5)  # flownet-even: every normed conv starts with the weights' scale of this fan-in
 
 
 def tag(module: nn.Module, role: str) -> nn.Module:
@@ -89,4 +95,8 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
         for bn in model.modules():
             if isinstance(bn, nn.BatchNorm2d) and getattr(bn, "flow_role", None) == RESIDUAL_END:
                 bn.weight.zero_()
+    if scheme == "flownet-quiet":
+        for norm in model.modules():
+            if isinstance(norm, (nn.BatchNorm2d, nn.GroupNorm)):
+                norm.weight.fill_(QUIET)
     return model
