@@ -83,6 +83,9 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
                                       ["--weight-init", "flownet", "--stem", "plain-conv5_1", "--norm", "none"]),
             "flownet-plain5-gn": (" (plain conv1-conv5_1, GroupNorm)",
                                   ["--weight-init", "flownet", "--stem", "plain-conv5_1", "--norm", "group"]),
+            "flownet-plain6": (" (plain conv1-conv6_1: FlowNetS built as a hybrid)",
+                               ["--weight-init", "flownet", "--stem", "plain-conv6_1"]),
+            "flownet-plain5-fp32": (" (plain conv1-conv5_1)", ["--weight-init", "flownet", "--stem", "plain-conv5_1"]),
             "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
             "flownet-geo": (" (geometric augmentation only)", ["--weight-init", "flownet", "--augment", "geometric"])}
 
@@ -100,14 +103,38 @@ def run(a, model: str, init: str) -> None:
         cmd += ["--model", model, "--width", width, *variant[1],
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
-                "--batch", "8", "--crop", "128x192", "--lr", lr, "--seed", "0", "--threads", str(a.threads)]
+                "--batch", "8", "--crop", "128x192", "--lr", lr, "--seed", "0", "--threads", str(a.threads),
+                "--precision", "fp32"]  # every row's recipe: auto would pick bf16-mixed on a CPU with bf16 units
     miburi(*cmd)
     keep_records(a, model, init)
 
 
 def keep_records(a, model: str, init: str) -> None:
-    """A run's log (and card) into docs/records: a paused run's curve is reported as far as it goes."""
-    keep_run(REPO / a.runs / f"{model}-{init}", REPO / a.records / f"{model}-{init}")
+    """A run's log (and card) into docs/records: a paused run's curve is reported as far as it goes;
+    with it zero flow's EPE on the validation pairs this run saw (a regenerated set is not the one
+    of older rows, and "off the plateau" is relative to zero flow on the same pairs)."""
+    src, dest = REPO / a.runs / f"{model}-{init}", REPO / a.records / f"{model}-{init}"
+    keep_run(src, dest)
+    zero = dest / "zero.json"
+    if (src / "log.jsonl").exists() and not zero.exists():  # the run trained on this machine's --data
+        tmp = zero.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"data": f"chairs:{a.data}:test", "limit": 100, "epe": zero_epe(a)}, indent=1) + "\n")
+        tmp.replace(zero)
+
+
+def zero_epe(a) -> float:
+    """Zero flow's mean EPE over the pairs `flow train --val ... --val-limit 100` validates on."""
+    from miburi.flow.data import parse_dataset_spec
+    from miburi.flow.evaluate import evaluate, summarize
+    from miburi.flow.methods import load_method
+
+    ds = parse_dataset_spec(f"chairs:{a.data}:test")
+    return summarize(evaluate(load_method("zero"), ds, limit=100, progress=False))["mean_epe"]
+
+
+def run_zero(a, run: str, default: float) -> float:
+    f = REPO / a.records / run / "zero.json"
+    return json.loads(f.read_text())["epe"] if f.exists() else default
 
 
 def signal(model, img1, img2) -> dict:
@@ -284,9 +311,13 @@ def report(a) -> str:
             if not after:
                 continue
             deepest = max(after)
-            b_left, f_left = left_at(before, zero), left_at(after, zero)
+            own = run_zero(a, f"{m}-{tag}", zero)
+            b_left, f_left = left_at(before, zero), left_at(after, own)
             shared = max((s for s in before if s in after), default=None)
-            rows.append(f"| {m}{what} | {_left(b_left, before)} (every {resolution}) | {_left(f_left, after)} | "
+            card = REPO / a.records / f"{m}-{tag}" / "card.json"
+            precision = json.loads(card.read_text()).get("precision") if card.exists() else None
+            mixed = f" [{precision}]" if precision not in (None, "32-true") else ""  # not the fp32 recipe of the rest
+            rows.append(f"| {m}{what}{mixed} | {_left(b_left, before)} (every {resolution}) | {_left(f_left, after)} | {own:.2f} | "
                         + (f"{before[shared]:.2f} / {after[shared]:.2f} at {shared}" if shared else "–")
                         + f" | {after[deepest]:.2f} at {deepest} |")
     plot(a, curves, zero)
@@ -302,8 +333,8 @@ def report(a) -> str:
         "blocks after it; no / geometric augmentation: `--augment none` / `geometric`; no weight decay: "
         "`--weight-decay 0`; GroupNorm / no norm: `--norm group` / `none`, the blocks' BatchNorm replaced; quiet norms: "
         "`--weight-init flownet-quiet`, every norm layer's scale starting at 0.2).", "",
-        "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | val EPE before / after, "
-        "same step | after, deepest |", "|---|---|---|---|---|", *rows, "",
+        "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | zero flow, the run's "
+        "validation pairs | val EPE before / after, same step | after, deepest |", "|---|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
 
 

@@ -37,3 +37,15 @@ def test_report_counts_the_first_validation_five_percent_below_zero_flow(tmp_pat
     rows = [line.split("|")[1].strip() for line in plateau.report(a).splitlines()
             if line.startswith("| ") and "network" not in line]
     assert rows == ["flownetres", "attflownext32", "flownets"]  # a run of one keeps the others' rows
+    # a run on a regenerated set: judged against zero flow on its own validation pairs, and a
+    # run outside the fp32 recipe says so
+    write_log(records / "flownext32-flownet-noaug", {250: 5.6, 500: 5.4})
+    (records / "flownext32-flownet-noaug" / "zero.json").write_text(json.dumps({"epe": 5.5}))
+    (records / "flownext32-flownet-noaug" / "card.json").write_text(json.dumps({"precision": "bf16-mixed"}))
+    a = plateau.parse_args(["--study-records", str(study), "--records", str(records), "--models", "flownext32",
+                            "--plot", "docs/p.png", "--results", "docs/results.md"])
+    rows = {line.split("|")[1].strip(): line for line in plateau.report(a).splitlines()
+            if line.startswith("| ") and "network" not in line}
+    noaug = rows["flownext32 (no augmentation) [bf16-mixed]"]
+    assert "| not in 500 | 5.50 |" in noaug  # 5.4 is not 5 % below its own zero flow (5.5), though below 6.0's
+    assert "| 750 | 6.00 |" in rows["flownets"]

@@ -286,6 +286,21 @@ def test_schedules_and_precision():
             precision.cpu_has_bf16 = orig
 
 
+def test_no_bf16_environment_makes_auto_fp32_on_any_cpu_and_says_so(monkeypatch):
+    from miburi.flow import precision
+    from miburi.flow.train.export import machine_description
+
+    monkeypatch.setattr(precision, "cpu_flags", lambda: frozenset({"avx2", "avx512_bf16"}))
+    monkeypatch.delenv(precision.NO_BF16, raising=False)
+    assert precision.cpu_has_bf16() and resolve_precision("auto", accelerator="cpu") == "bf16-mixed"
+    assert "bf16 units," in machine_description()
+    monkeypatch.setenv(precision.NO_BF16, "1")
+    assert not precision.cpu_has_bf16() and resolve_precision("auto", accelerator="cpu") == "32-true"
+    assert precision.cpu_bf16_units() and "bf16 units unused (MIBURI_NO_BF16)" in machine_description()
+    monkeypatch.setenv(precision.NO_BF16, "0")
+    assert precision.cpu_has_bf16()
+
+
 def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():
     from miburi.flow.train.module import guard_bf16_strided_convs
 

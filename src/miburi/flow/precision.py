@@ -4,6 +4,7 @@ ask without importing Lightning (10 s on this CPU)."""
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import torch
@@ -26,8 +27,18 @@ def cpu_flags() -> frozenset[str]:
     return frozenset()
 
 
+NO_BF16 = "MIBURI_NO_BF16"  # set (to anything but 0 or empty): behave as a CPU without bf16 units
+
+
 def cpu_has_bf16() -> bool:
-    """AMX or AVX512-BF16: bf16 runs ~3x faster than fp32 convolutions; elsewhere it is emulated (slower)."""
+    """AMX or AVX512-BF16: bf16 runs ~3x faster than fp32 convolutions; elsewhere it is emulated (slower).
+    MIBURI_NO_BF16=1 answers no, so every `auto` (training, extraction, evaluation, live) runs in fp32
+    as on the robot's CPU: figures measured on a bf16 host then stay comparable with fp32 ones."""
+    return cpu_bf16_units() and os.environ.get(NO_BF16, "") in ("", "0")
+
+
+def cpu_bf16_units() -> bool:
+    """Whether the CPU has AMX or AVX512-BF16, whatever MIBURI_NO_BF16 says (a machine's description)."""
     return bool({"amx_bf16", "avx512_bf16"} & cpu_flags())
 
 
