@@ -19,7 +19,7 @@ import time
 
 from table4.catalog import DEFAULT_ROWS, LABEL, REPO
 from table4.quality import flow_quality, zero_flow_quality
-from table4.records import add_to_record, load_row, save_row
+from table4.records import add_to_record, load_row, save_row, with_recorded_rows
 from table4.report import write_docs
 from table4.run import idt_row, tsn_row
 from table4.timing import reevaluate, retime
@@ -97,6 +97,7 @@ def main(argv=None) -> int:
                 add_to_record(result, records)
         (rows if result is not None else missing).append(result if result is not None else row)
         print(f"{row}: {'done' if result else 'not run (inputs missing)'}", flush=True)
+    rows, missing = with_recorded_rows(rows, missing, a, records, runs)
     if a.retime and not a.report_only:
         rows = retime(rows, a, runs, records)
     write_docs(rows, missing, a, time.time() - t0, zero_flow_quality(a, runs, records))

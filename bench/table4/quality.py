@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .catalog import BNI, E2E, FT, NETWORKS, REPO, V2
 from .records import add_to_record, this_machine
-from .run import miburi, study_weights
+from .run import gesture_flow_weights, miburi, study_weights
 
 
 def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
@@ -22,7 +22,10 @@ def flow_eval_args(row: str, a, runs: Path) -> list[str] | None:
     base = row.removesuffix(BNI)
     if base == "tvl1":  # its TSN reads TV-L1 computed at 160x120: score that field, upsampled
         return ["--model", a.tvl1, "--size", a.tvl1_size]
-    if row.endswith(E2E) or row.endswith(FT):
+    if row.endswith(FT):  # the gesture-trained network its TSN read
+        weights = gesture_flow_weights(row.removesuffix(FT), runs)
+        return None if weights is None else ["--weights", str(weights)]
+    if row.endswith(E2E):
         return None  # its fine-tuned flow lives only in its model folder
     if base in NETWORKS:
         weights = study_weights(base, a)

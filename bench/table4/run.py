@@ -29,14 +29,21 @@ def study_weights(net: str, a) -> Path | None:
     return None
 
 
+def gesture_flow_weights(net: str, runs: Path) -> Path | None:
+    """The gesture-trained `net` if there is one already: the shipped network, else this machine's run."""
+    for f in (SHIPPED / f"{net}_w0.25_gestures.safetensors", runs / "flow_ft" / net / "model.safetensors"):
+        if f.exists():
+            return f
+    return None
+
+
 def gesture_flow(net: str, a, runs: Path) -> Path | None:
     """The study's `net` trained for gesture motion: the shipped gesture network if `net` is it
     (models/flow/NET_w0.25_gestures, from bench/gesture_flow.py), else fine-tuned here (`flow
     train --init`) on the training split's frame pairs and exact flow, validated on rep 4 of the
     same people (never on the unseen ones); resumes."""
-    shipped = SHIPPED / f"{net}_w0.25_gestures.safetensors"
-    if shipped.exists():
-        return shipped
+    if (ready := gesture_flow_weights(net, runs)) is not None:
+        return ready
     init = study_weights(net, a)
     if init is None:
         return None

@@ -351,6 +351,22 @@ def test_a_ft_row_of_the_shipped_gesture_network_reads_it_and_trains_no_flow(ges
     assert train[train.index("--flow-weights") + 1] == str(shipped) and train[train.index("--segments") + 1] == "7"
     assert gesture.LABEL["flownets-ft-k7l10"] == "TSN / FlowNetS, flow fine-tuned on gestures, K=7 x 10 fields"
     assert "flownets-ft-k7l10" in gesture.DEFAULT_ROWS
+    from table4.quality import flow_eval_args  # its flow EPE is that network's too
+
+    assert flow_eval_args("flownets-ft", a, tmp_path) == ["--weights", str(shipped)]
+
+
+def test_a_run_of_some_rows_reports_every_recorded_row_in_the_tables_order(gesture, tmp_path):
+    import argparse
+
+    records = tmp_path / "records"
+    a = argparse.Namespace(data="data/x", unseen="data/y")
+    for row in ("dis-medium", "idt"):
+        gesture.save_row({"row": row, "test": {"accuracy": 0.5}, "unseen": {"accuracy": 0.4}}, a, records)
+    ran = {"row": "tvl1", "test": {"accuracy": 0.6}, "unseen": {"accuracy": 0.5}}
+    rows, missing = gesture.with_recorded_rows([ran], [], a, records, tmp_path / "runs")
+    assert [r["row"] for r in rows] == ["dis-medium", "tvl1", "idt"]  # DEFAULT_ROWS' order
+    assert "dis-fast" in missing and "tvl1" not in missing
 
 
 def test_an_e2e_row_starts_from_its_fixed_rows_tsn_and_says_how_to_rebuild_it(gesture, tmp_path, monkeypatch, capsys):
