@@ -86,6 +86,7 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
             "flownet-plain6": (" (plain conv1-conv6_1: FlowNetS built as a hybrid)",
                                ["--weight-init", "flownet", "--stem", "plain-conv6_1"]),
             "flownet-plain5-fp32": (" (plain conv1-conv5_1)", ["--weight-init", "flownet", "--stem", "plain-conv5_1"]),
+            "flownet-deep-plain": (" (plain conv6-conv6_1)", ["--weight-init", "flownet", "--plain-from", "conv6"]),
             "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
             "flownet-geo": (" (geometric augmentation only)", ["--weight-init", "flownet", "--augment", "geometric"])}
 
@@ -332,7 +333,8 @@ def report(a) -> str:
         "conv1-STAGE: `--stem plain-STAGE`, every stage through STAGE FlowNetS's plain conv and the network's "
         "blocks after it; no / geometric augmentation: `--augment none` / `geometric`; no weight decay: "
         "`--weight-decay 0`; GroupNorm / no norm: `--norm group` / `none`, the blocks' BatchNorm replaced; quiet norms: "
-        "`--weight-init flownet-quiet`, every norm layer's scale starting at 0.2).", "",
+        "`--weight-init flownet-quiet`, every norm layer's scale starting at 0.2; plain conv6-conv6_1: `--plain-from conv6`, "
+        "the 1/64 stage FlowNetS's plain convs and the network's blocks before it).", "",
         "| network | before (PyTorch init): steps to leave | after (`--weight-init flownet`) | zero flow, the run's "
         "validation pairs | val EPE before / after, same step | after, deepest |", "|---|---|---|---|---|---|", *rows, "",
         f"![plateau curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])

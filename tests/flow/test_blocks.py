@@ -87,6 +87,11 @@ def test_a_hybrid_stem_makes_the_leading_stages_plain_and_the_rest_blocks():
     assert out["flow"].shape == (1, 2, 64, 96)
     with pytest.raises(MiburiError, match="unknown stem"):
         create_model("flownext32", width=0.25, stem="plain-conv7")
+    deep = create_model("flownext32", width=0.25, plain_from="conv6")  # the other way round: plain at 1/64
+    assert [type(getattr(deep.encoder, n)) for n in ("conv5_1", "conv6", "conv6_1")] == [NeXtBlock, PlainBlock, PlainBlock]
+    assert deep.arch == {"plain_from": "conv6"}
+    with pytest.raises(MiburiError, match="unknown plain_from stage"):
+        create_model("flownext32", width=0.25, plain_from="conv1")
 
 
 def test_norm_option_replaces_the_blocks_batchnorm_and_a_normless_residual_starts_as_its_shortcut():

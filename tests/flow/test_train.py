@@ -134,10 +134,10 @@ def test_architecture_options_train_go_in_the_card_and_rebuild_the_model(chairs,
     out = tmp_path / "gw"
     base = ["flow", "train", "--out", str(out), "--quiet"]
     assert main([*base, "--model", "flownext32", "--width", "0.25", "--group-width", "4", "--stem", "plain-conv2",
-                 "--norm", "group", "--dataset", f"chairs:{chairs}:train", "--steps", "4", "--stop-at", "2", "--batch", "2",
+                 "--norm", "group", "--plain-from", "conv6", "--dataset", f"chairs:{chairs}:train", "--steps", "4", "--stop-at", "2", "--batch", "2",
                  "--crop", "64x96", "--augment", "none", "--workers", "0"]) == 0
     card = json.loads((out / "model.json").read_text())
-    assert card["arch"] == {"group_width": 4, "stem": "plain-conv2", "norm": "group"}
+    assert card["arch"] == {"group_width": 4, "stem": "plain-conv2", "norm": "group", "plain_from": "conv6"}
     net = load_method(weights=str(out / "model.safetensors"))  # the card alone rebuilds it
     assert net.arch == card["arch"] and net.encoder.conv1[0].kernel_size == (7, 7)
     assert main([*base, "--resume", "--group-width", "8"]) == 2

@@ -41,19 +41,30 @@ def plain_stages(stem: str) -> int:
     return [name for name, *_ in STAGES].index(last) + 1
 
 
+def plain_from_index(stage: str | None) -> int:
+    """The first stage that `plain_from` makes FlowNetS's plain conv (len(STAGES): none)."""
+    names = [name for name, *_ in STAGES]
+    if stage is None:
+        return len(names)
+    if stage not in names[1:]:
+        raise ValueError(f"unknown plain_from stage {stage!r}; known: {', '.join(names[1:])}")
+    return names.index(stage)
+
+
 class Encoder(nn.Module):
     """`stem="plain"` keeps FlowNetS's conv1 (ImageNet ResNets and ResNeXts start with a plain
-    7x7 conv too): full filters over both frames where motion is first seen."""
+    7x7 conv too): full filters over both frames where motion is first seen. `plain_from=STAGE`
+    makes STAGE and every deeper stage plain (the block networks' plateau lives at 1/64)."""
 
     def __init__(self, *, block: str, width: float = 1.0, in_channels: int = 6, stem: str = "block",
-                 group_width: int = 1, norm: str = "batch") -> None:
+                 group_width: int = 1, norm: str = "batch", plain_from: str | None = None) -> None:
         super().__init__()
-        n_plain = plain_stages(stem)
+        n_plain, tail = plain_stages(stem), plain_from_index(plain_from)
         self.channels: dict[str, int] = {}
         cin = in_channels
         for i, (name, cout, kernel, stride) in enumerate(STAGES):
             cout = scaled(cout, width)
-            if i < n_plain:
+            if i < n_plain or i >= tail:
                 layer = PlainBlock(cin, cout, kernel=kernel, stride=stride)
             else:
                 layer = make_block(block, cin, cout, kernel=kernel, stride=stride, group_width=group_width,

@@ -21,7 +21,7 @@ from .registry import ModelInfo, register_model
 DIV_FLOW = 20.0
 # Architecture options beyond (block, head), off by default so every stored network loads as
 # trained; a model built with others carries them in `model.arch` (saved in checkpoints and cards).
-ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch"}
+ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch", "plain_from": None}
 HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid": (MidHead, False, True), "attmid": (MidHead, True, True)}
 
 
@@ -29,7 +29,7 @@ class FlowNet(nn.Module):
     """Encoder + head. Input RGB in [0,1]; FlowNet's own normalisation (x - 0.5) is applied here."""
 
     def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet", stem: str = "block",
-                 group_width: int = 1, norm: str = "batch") -> None:
+                 group_width: int = 1, norm: str = "batch", plain_from: str | None = None) -> None:
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
@@ -37,9 +37,10 @@ class FlowNet(nn.Module):
             raise ValueError(f"group_width must be a positive integer, got {group_width!r}")
         head_cls, attention, full_res = HEADS[head]
         self.block, self.head_kind = block, head
-        given = {"stem": stem, "group_width": group_width, "norm": norm}
+        given = {"stem": stem, "group_width": group_width, "norm": norm, "plain_from": plain_from}
         self.arch = {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
-        self.encoder = Encoder(block=block, width=width, stem=stem, group_width=group_width, norm=norm)
+        self.encoder = Encoder(block=block, width=width, stem=stem, group_width=group_width, norm=norm,
+                               plain_from=plain_from)
         self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
         init_weights(self, init)
 

@@ -12,7 +12,7 @@ from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "dataset", "init", "weight_init", "loss_reduction", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "dataset", "init", "weight_init", "loss_reduction", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -25,6 +25,7 @@ class TrainConfig(StoredConfig):
     stem: str = "block"  # architecture options of the FlowNet family (flow.models.flownet.ARCH_DEFAULTS)
     group_width: int = 1
     norm: str = "batch"
+    plain_from: str | None = None
     init: str | None = None  # weights to start from (fine-tuning); None: random, seeded
     weight_init: str = "flownet"  # how random weights start (flow.models.init): flownet, or torch's defaults
     val: str | None = None
@@ -59,7 +60,7 @@ class TrainConfig(StoredConfig):
         """The architecture options that differ from the defaults (what `create_model` takes)."""
         from miburi.flow.models.flownet import ARCH_DEFAULTS
 
-        given = {"stem": self.stem, "group_width": self.group_width, "norm": self.norm}
+        given = {"stem": self.stem, "group_width": self.group_width, "norm": self.norm, "plain_from": self.plain_from}
         return {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
 
     @property
