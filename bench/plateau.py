@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-from studylib.records import keep_run, val_curve
+from studylib.records import keep_run, val_curve, write_record
 from studylib.runner import miburi
 from studylib.sections import replace_section
 
@@ -85,6 +85,7 @@ VARIANTS = {"flownet": ("", ["--weight-init", "flownet"]),
                                   ["--weight-init", "flownet", "--stem", "plain-conv5_1", "--norm", "group"]),
             "flownet-plain6": (" (plain conv1-conv6_1: FlowNetS built as a hybrid)",
                                ["--weight-init", "flownet", "--stem", "plain-conv6_1"]),
+            # flownet-plain5 again, under the fp32 this script now pins: its own tag keeps the bf16-mixed record
             "flownet-plain5-fp32": (" (plain conv1-conv5_1)", ["--weight-init", "flownet", "--stem", "plain-conv5_1"]),
             "flownet-deep-plain": (" (plain conv6-conv6_1)", ["--weight-init", "flownet", "--plain-from", "conv6"]),
             "flownet-noaug": (" (no augmentation)", ["--weight-init", "flownet", "--augment", "none"]),
@@ -118,9 +119,7 @@ def keep_records(a, model: str, init: str) -> None:
     keep_run(src, dest)
     zero = dest / "zero.json"
     if (src / "log.jsonl").exists() and not zero.exists():  # the run trained on this machine's --data
-        tmp = zero.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"data": f"chairs:{a.data}:test", "limit": 100, "epe": zero_epe(a)}, indent=1) + "\n")
-        tmp.replace(zero)
+        write_record(zero, {"data": f"chairs:{a.data}:test", "limit": 100, "epe": zero_epe(a)})
 
 
 def zero_epe(a) -> float:

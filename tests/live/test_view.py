@@ -77,7 +77,7 @@ def test_show_and_save(tmp_path):
 def _check_rendered_page(chromium: str, base: str, shot) -> None:
     """The page as a browser draws it: the dark page with the live frame on it. On a loaded
     machine headless Chromium can shoot before the first styled paint (a white page), so it gets
-    three tries; each must still show the page and the frame."""
+    three tries; one of them must show the page and the frame."""
     for _ in range(3):
         subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
                         "--virtual-time-budget=4000", f"--screenshot={shot}", base],
@@ -86,9 +86,10 @@ def _check_rendered_page(chromium: str, base: str, shot) -> None:
         assert img.shape[:2] == (600, 700)
         page = img[5, 5].astype(int)  # the page background (#181818)
         body = img[80:280, 30:330].astype(int)  # where the live frame is drawn
-        if abs(page - 24).max() < 8 and np.abs(body - page).max() > 100:
+        drawn = abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
+        if drawn:
             break
-    assert abs(page - 24).max() < 8 and np.abs(body - page).max() > 100
+    assert drawn, (page, np.abs(body - page).max())
 
 
 @pytest.mark.slow

@@ -8,7 +8,8 @@ from miburi.cli.args import add_config_flags, config_values, devices, positive_i
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
 from miburi.flow.models.blocks import NORMS
-from miburi.flow.models.encoder import STAGES, STEMS
+from miburi.flow.models.encoder import STAGE_NAMES, STEMS
+from miburi.flow.models.flownet import ARCH_DEFAULTS
 from miburi.flow.models.init import INITS
 from miburi.utils.outputs import check_out_dir, check_out_file
 
@@ -24,7 +25,7 @@ _TRAIN_FLAGS = [
     ("--group-width", "group_width", dict(type=positive_int,
                                           help="NeXt blocks: at least N channels per group (ResNeXt's '4d'; default 1: "
                                                "32 groups, depthwise in the narrow first stages)")),
-    ("--plain-from", "plain_from", dict(choices=[name for name, *_ in STAGES[1:]], metavar="STAGE",
+    ("--plain-from", "plain_from", dict(choices=list(STAGE_NAMES[1:]), metavar="STAGE",
                                         help="STAGE (e.g. conv6) and every deeper stage as FlowNetS's plain conv, "
                                              "the network's blocks before it (docs/results.md, the plateau)")),
     ("--norm", "norm", dict(choices=list(NORMS),
@@ -133,7 +134,7 @@ def _model_of_init(args) -> None:
         if getattr(args, dest) is None and card.get(dest) is not None:
             setattr(args, dest, card[dest])
     for dest, value in (card.get("arch") or {}).items():
-        if dest in ("stem", "group_width", "norm", "plain_from") and getattr(args, dest) is None:
+        if dest in ARCH_DEFAULTS and getattr(args, dest) is None:
             setattr(args, dest, value)
 
 

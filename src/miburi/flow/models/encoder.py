@@ -22,13 +22,15 @@ STAGES = (
     ("conv6_1", 1024, 3, 1),
 )
 
+STAGE_NAMES = tuple(name for name, *_ in STAGES)
+
 # The features the decoders read, by scale: 1/2 ... 1/64.
 SKIPS = ("conv1", "conv2", "conv3_1", "conv4_1", "conv5_1", "conv6_1")
 
 
 # "plain" keeps conv1 as FlowNetS's plain conv; "plain-STAGE" every stage through STAGE (a
 # hybrid encoder: which stages' blocks hold a network on the no-motion plateau, bench/plateau.py).
-STEMS = ("block", "plain", *(f"plain-{name}" for name, *_ in STAGES[1:]))
+STEMS = ("block", "plain", *(f"plain-{name}" for name in STAGE_NAMES[1:]))
 
 
 def plain_stages(stem: str) -> int:
@@ -38,17 +40,16 @@ def plain_stages(stem: str) -> int:
     if stem == "block":
         return 0
     last = "conv1" if stem == "plain" else stem.removeprefix("plain-")
-    return [name for name, *_ in STAGES].index(last) + 1
+    return STAGE_NAMES.index(last) + 1
 
 
 def plain_from_index(stage: str | None) -> int:
     """The first stage that `plain_from` makes FlowNetS's plain conv (len(STAGES): none)."""
-    names = [name for name, *_ in STAGES]
     if stage is None:
-        return len(names)
-    if stage not in names[1:]:
-        raise ValueError(f"unknown plain_from stage {stage!r}; known: {', '.join(names[1:])}")
-    return names.index(stage)
+        return len(STAGE_NAMES)
+    if stage not in STAGE_NAMES[1:]:
+        raise ValueError(f"unknown plain_from stage {stage!r}; known: {', '.join(STAGE_NAMES[1:])}")
+    return STAGE_NAMES.index(stage)
 
 
 class Encoder(nn.Module):

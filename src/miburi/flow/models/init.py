@@ -29,7 +29,7 @@ Inception blocks' convs) has large weights and so turns several times slower tha
 FlowNetS's features under the flownet init: a BatchNorm resets its output to unit spread, so the
 block networks' deep features start 5-10x louder than FlowNetS's (conv6_1 1.03 against 0.10,
 diagnosis.json) and so does the flow their decoder predicts from them (1.6 px of image-driven
-noise against 0.2).
+noise against 0.22).
 Block networks built with `norm="none"` have no BatchNorm to tame a residual sum, so there the
 last conv of every residual body starts at zero under each flownet scheme (Fixup's and SkipInit's
 start: each block its shortcut).
@@ -48,10 +48,10 @@ LEAKY = 0.1
 
 # Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
 PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
-RESIDUAL_END = "residual_end"  # the BatchNorm that closes a residual body
+RESIDUAL_END = "residual_end"  # what closes a residual body: its BatchNorm, or its conv where no norm follows
 NORMED = "normed"  # a conv whose output a BatchNorm normalises
-EVEN_FAN_IN = 64 * 3 * 3
-QUIET = 0.2  # flownet-quiet: every norm layer's scale at start, the spread of FlowNet's input (x - 0.5)  # flownet-even: every normed conv starts with the weights' scale of this fan-in
+EVEN_FAN_IN = 64 * 3 * 3  # flownet-even: every normed conv starts with the weights' scale of this fan-in
+QUIET = 0.2  # flownet-quiet: every norm layer's scale at start, the spread of FlowNet's input (x - 0.5)
 
 
 def tag(module: nn.Module, role: str) -> nn.Module:

@@ -60,8 +60,7 @@ class TrainConfig(StoredConfig):
         """The architecture options that differ from the defaults (what `create_model` takes)."""
         from miburi.flow.models.flownet import ARCH_DEFAULTS
 
-        given = {"stem": self.stem, "group_width": self.group_width, "norm": self.norm, "plain_from": self.plain_from}
-        return {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
+        return {k: getattr(self, k) for k, default in ARCH_DEFAULTS.items() if getattr(self, k) != default}
 
     @property
     def out_dir(self) -> Path:
