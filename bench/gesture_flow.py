@@ -12,6 +12,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     P="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --from-study --no-time --half"
     $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
     $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
+    $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --report-only
@@ -62,6 +63,8 @@ def parse_args(argv=None):
     p.add_argument("--gestures-only", action="store_true", help="no Chairs-synth pairs in the training mix")
     p.add_argument("--augment", default="flownet", choices=["flownet", "geometric", "none"],
                    help="`flow train --augment`: none trains on the pairs as the camera gives them (crops only)")
+    p.add_argument("--loss-weight", default="uniform", choices=["uniform", "motion"],
+                   help="per-pixel loss weight (miburi flow train --loss-weight; say so in --variant)")
     p.add_argument("--variant", default="",
                    help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
@@ -102,7 +105,8 @@ def train(a, model: str) -> None:
         cmd += ["--model", model, "--width", a.width, *start,
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
-                "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment]
+                "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment,
+                "--loss-weight", a.loss_weight]
     miburi(*cmd)
     keep_run(out, REPO / a.records / tag(a, model))
 

@@ -89,3 +89,18 @@ def test_unknown_scale_is_an_error():
     out = {"flows": [torch.zeros(1, 2, 1, 1)], "padding": (0, 0, 0, 0)}
     with pytest.raises(ValueError, match="1/128"):
         multiscale_loss(out, torch.zeros(1, 2, 128, 128), torch.ones(1, 128, 128))
+
+
+def test_motion_weight_scales_each_pixel_by_one_plus_its_true_motion():
+    # two pixels, both predicted 1 px off: one still, one moving 4 px; 1/1 only, weights 1
+    gt = torch.zeros(1, 2, 1, 2)
+    gt[0, 0, 0, 1] = 4.0
+    pred = gt.clone()
+    pred[0, 1] += 1.0  # every pixel 1 px off in y
+    out = {"flows": [pred], "padding": (0, 0, 0, 0)}
+    valid = torch.ones(1, 1, 2)
+    plain, logs = multiscale_loss(out, gt, valid, weights={1: 1.0})
+    weighted, logs_w = multiscale_loss(out, gt, valid, weights={1: 1.0}, motion_weight=True)
+    assert float(plain) == pytest.approx(2 / DIV_FLOW)
+    assert float(weighted) == pytest.approx((1 + 5) / DIV_FLOW)  # still pixel x1, moving one x(1 + 4)
+    assert float(logs_w["epe_1/1"]) == pytest.approx(float(logs["epe_1/1"]))  # logged EPE stays the plain one

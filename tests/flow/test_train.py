@@ -121,13 +121,13 @@ def test_weight_init_is_recorded_and_fixed_on_resume(trained, capsys):
     assert "weight_init" in capsys.readouterr().err
 
 
-def test_loss_reduction_mean_trains_and_is_recorded(chairs, tmp_path):
+def test_loss_reduction_and_weight_train_and_are_recorded(chairs, tmp_path):
     out = tmp_path / "mean"
     assert main(["flow", "train", "--model", "flownets", "--width", "0.25", "--dataset", f"chairs:{chairs}:train",
                  "--steps", "2", "--batch", "2", "--crop", "64x96", "--augment", "none", "--workers", "0",
-                 "--loss-reduction", "mean", "--quiet", "--out", str(out)]) == 0
+                 "--loss-reduction", "mean", "--loss-weight", "motion", "--quiet", "--out", str(out)]) == 0
     card = json.loads((out / "model.json").read_text())
-    assert card["loss_reduction"] == "mean" and card["steps"] == 2
+    assert card["loss_reduction"] == "mean" and card["loss_weight"] == "motion" and card["steps"] == 2
 
 
 def test_architecture_options_train_go_in_the_card_and_rebuild_the_model(chairs, tmp_path, capsys):

@@ -53,6 +53,9 @@ _TRAIN_FLAGS = [
     ("--loss-reduction", "loss_reduction", dict(choices=["sum", "mean"],
                                                 help="per scale, EPE summed over pixels (default, Caffe FlowNet's: the "
                                                      "finest scale weighs most) or averaged (every scale by its weight)")),
+    ("--loss-weight", "loss_weight", dict(choices=["uniform", "motion"],
+                                          help="per pixel, every pixel alike (default) or 1 + its true motion in px "
+                                               "(fast limbs count: most of a gesturing person stands still)")),
     ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),
     ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],
                                       help="auto: bf16-mixed where the CPU/GPU has bf16 units, else fp32")),

@@ -12,6 +12,10 @@ sides are divided by 20 here). Choices, written down because FlowNet's papers le
   ``l2_per_location`` (and ClementPinard's FlowNetPytorch) does; ``reduction="mean"`` averages
   over valid pixels instead (NVIDIA's flownet2-pytorch). The sum makes a scale's weight grow
   with its pixel count, which is what Caffe's weights were tuned for.
+- Per-pixel weights (``motion_weight``, off by default): each pixel's EPE times 1 + its true
+  motion in pixels. On camera footage of a gesturing person 92 % of the person's pixels move
+  under 1 px, so an unweighted loss is won on still pixels and the fast thin limbs, where the
+  flow matters for recognition, barely count (docs/results.md, issue 19 item 2).
 - Validity: the ground truth is padded exactly as the network padded its input (valid = 0 in
   the margin), then flow*valid and valid are pooled separately; the pooled flow is their ratio
   and each coarse pixel counts with the fraction of valid pixels under it.
@@ -54,7 +58,8 @@ def scale_factor(pred: torch.Tensor, padded_hw: tuple[int, int]) -> int:
 
 
 def multiscale_loss(
-    out: dict, flow: torch.Tensor, valid: torch.Tensor, *, reduction: str = "sum", weights: dict[int, float] | None = None
+    out: dict, flow: torch.Tensor, valid: torch.Tensor, *, reduction: str = "sum", weights: dict[int, float] | None = None,
+    motion_weight: bool = False,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Total loss and, for logging, each scale's EPE in pixels (mean over valid pixels, detached).
 
@@ -78,7 +83,8 @@ def multiscale_loss(
         gt, w = pool_ground_truth(flow, valid, factor)
         epe = torch.linalg.vector_norm(pred.float() / DIV_FLOW - gt, dim=1) * w
         n_valid = w.sum().clamp_min(1e-6)
-        term = epe.sum() / batch if reduction == "sum" else epe.sum() / n_valid
+        weighted = epe * (1.0 + torch.linalg.vector_norm(gt, dim=1) * DIV_FLOW) if motion_weight else epe
+        term = weighted.sum() / batch if reduction == "sum" else weighted.sum() / n_valid
         total = total + weights[factor] * term
         logs[f"epe_1/{factor}"] = (epe.sum() / n_valid).detach() * DIV_FLOW
     return total, logs

@@ -12,7 +12,8 @@ from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "dataset", "init", "weight_init", "loss_reduction", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+LOSS_WEIGHTS = ("uniform", "motion")
+FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -36,6 +37,7 @@ class TrainConfig(StoredConfig):
     lr: float = 1e-4
     weight_decay: float = 4e-4
     loss_reduction: str = "sum"  # per scale: EPE summed over pixels (Caffe FlowNet's) or averaged (flow.losses)
+    loss_weight: str = "uniform"  # per pixel: every pixel alike, or "motion": 1 + its true motion in px (flow.losses)
     schedule: str = "scaled"
     augment: str = "flownet"
     precision: str = "auto"
@@ -52,6 +54,8 @@ class TrainConfig(StoredConfig):
         self.crop = tuple(int(v) for v in self.crop)
         if self.loss_reduction not in ("sum", "mean"):
             raise MiburiError(f"--loss-reduction must be sum or mean, got {self.loss_reduction!r}")
+        if self.loss_weight not in LOSS_WEIGHTS:
+            raise MiburiError(f"--loss-weight must be one of {', '.join(LOSS_WEIGHTS)}, got {self.loss_weight!r}")
         if self.weight_init not in INITS:
             raise MiburiError(f"--weight-init must be one of {', '.join(INITS)}, got {self.weight_init!r}")
 

@@ -50,6 +50,7 @@ def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_data
         "crop": f"{crop[0]}x{crop[1]}", "batch": cfg.get("batch"), "lr": cfg.get("lr"),
         "schedule": cfg.get("schedule"), "augment": cfg.get("augment"), "seed": cfg.get("seed"),
         "weight_init": cfg.get("weight_init", "torch"), "loss_reduction": cfg.get("loss_reduction", "sum"),
+        "loss_weight": cfg.get("loss_weight", "uniform"),
         "precision": cfg.get("extra", {}).get("precision", cfg.get("precision")),
         "params": count_params(model), "train_seconds": round(float(ckpt.get("train_seconds", 0.0)), 1),
         "pairs_per_s": ckpt.get("pairs_per_s"), "skipped_samples": int(ckpt.get("skipped", 0)),

@@ -56,12 +56,12 @@ class NonFiniteLoss(RuntimeError):
 class FlowTrainModule(L.LightningModule):
     def __init__(self, *, model: str, width: float, schedule: Schedule, augment: AugmentConfig, seed: int,
                  weight_decay: float = 4e-4, weight_init: str = "flownet", loss_reduction: str = "sum",
-                 arch: dict | None = None):
+                 loss_weight: str = "uniform", arch: dict | None = None):
         super().__init__()
         self.model = create_model(model, width=width, init=weight_init, **(arch or {}))
         guard_bf16_strided_convs(self.model)
         self.schedule, self.augment, self.seed, self.weight_decay = schedule, augment, seed, weight_decay
-        self.loss_reduction = loss_reduction
+        self.loss_reduction, self.loss_weight = loss_reduction, loss_weight
         self.automatic_optimization = False
         self.next_step = 0  # the step the next batch trains (= steps done)
         self.in_step = False
@@ -98,7 +98,8 @@ class FlowTrainModule(L.LightningModule):
         img1, img2 = photometric(batch["img1"], batch["img2"], generator=step_generator(self.seed, step, 2), cfg=self.augment,
                                  share=share)
         out = self.model(img1, img2)
-        loss, logs = multiscale_loss(out, batch["flow"], batch["valid"], reduction=self.loss_reduction)
+        loss, logs = multiscale_loss(out, batch["flow"], batch["valid"], reduction=self.loss_reduction,
+                                     motion_weight=self.loss_weight == "motion")
         value = float(loss.detach())
         if not math.isfinite(value):
             raise NonFiniteLoss(step, value)

@@ -105,7 +105,8 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
     torch.manual_seed(cfg.seed)  # the initial weights
     module = FlowTrainModule(model=cfg.model, width=cfg.width, schedule=schedule, augment=augment, seed=cfg.seed,
                              weight_decay=cfg.weight_decay, weight_init=cfg.weight_init,
-                             loss_reduction=cfg.loss_reduction, arch=cfg.arch)
+                             loss_reduction=cfg.loss_reduction,
+                             loss_weight=cfg.loss_weight, arch=cfg.arch)
     if not ckpt and (out / "log.jsonl").exists():
         (out / "log.jsonl").unlink()  # a run killed before its first checkpoint starts over
     if cfg.init and not ckpt:
