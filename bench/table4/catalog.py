@@ -34,6 +34,8 @@ V2_FLAGS = ["--segments", "7", "--length", "10", "--dropout", "0.2"]
 LABEL["exact"] = "TSN / exact flow (oracle)"  # the generator's own flow: the ceiling of TSN over flow, no method computes it
 V2_BASES = ("dis-medium", "dis-fast", "tvl1", "flownets", "exact", f"flownets{FT}")
 LABEL.update({f"{n}{V2}": f"{LABEL[n]}, K=7 x 10 fields" for n in V2_BASES})
+E2E_V2 = f"flownets{FT}{V2}{E2E}"  # the gesture-trained network and the shipped recognizer's recipe, trained together
+LABEL[E2E_V2] = f"{LABEL[f'flownets{FT}{V2}']}, end-to-end"
 
 
 def reads_exact(row: str) -> bool:
@@ -42,7 +44,7 @@ def reads_exact(row: str) -> bool:
 
 
 DEFAULT_ROWS = ["dis-medium", "dis-fast", *NETWORKS, "tvl1", "idt", *(f"{n}{E2E}" for n in NETWORKS),
-                f"flownext32{BNI}", f"flownext32{FT}", *(f"{n}{V2}" for n in V2_BASES)]
+                f"flownext32{BNI}", f"flownext32{FT}", *(f"{n}{V2}" for n in V2_BASES), E2E_V2]
 ALPHA = 0.05  # a finding holds (or is reversed) only beyond what chance would give this often
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from miburi.gesture import compare
 
-from .catalog import ALPHA, BNI, E2E, FT, LABEL, NETWORKS, V2
+from .catalog import ALPHA, BNI, E2E, E2E_V2, FT, LABEL, NETWORKS, V2
 from .quality import flow_epe
 from .timing import seconds, sitting
 
@@ -83,6 +83,10 @@ def findings(rows: list[dict], *, stuck: dict[str, float] | None = None) -> list
              f"dis-medium{V2}", "the paper's thesis on our data, issue 19")
         pair("training the flow on gestures helps TSN/FlowNetS, with that recognizer", f"flownets{FT}{V2}",
              f"flownets{V2}", "not in the paper")
+        pair("end-to-end training helps that learned flow, with that recognizer", E2E_V2, f"flownets{FT}{V2}",
+             "the paper trains end to end")
+        pair("learned flow trained for gestures, then end to end, beats DIS-medium, with that recognizer", E2E_V2,
+             f"dis-medium{V2}", "the paper's thesis on our data, issue 19")
     if (rank := flow_accuracy_rank(rows)) is not None:
         out.append(rank)
     ref = "tvl1" if "tvl1" in acc else "dis-medium"  # the paper's TSN row, or our best until TV-L1 has run

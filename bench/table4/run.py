@@ -78,10 +78,13 @@ def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
 
 def e2e_row(row: str, a, runs: Path) -> dict | None:
     """The paper's training: flow network and TSN together, here from the fixed-flow row's TSN and
-    the flow study's weights (10 epochs of frames decoded on the fly; the flow keeps an EPE term
-    to the generated set's exact flow)."""
+    its flow network's weights (the study's, or the gesture-trained ones of an -ft row; a -k7l10 row
+    keeps its recognizer's recipe), 5 epochs of frames decoded on the fly; the flow keeps an EPE
+    term to the generated set's exact flow."""
     base = row[: -len(E2E)]
-    init, weights = runs / "tsn" / base, study_weights(base, a)
+    net, recipe = (base[: -len(V2)], V2_FLAGS) if base.endswith(V2) else (base, [])
+    net, weights = (net[: -len(FT)], gesture_flow(net[: -len(FT)], a, runs)) if net.endswith(FT) else (net, study_weights(net, a))
+    init = runs / "tsn" / base
     if weights is None:
         return None
     if not (init / "card.json").exists():  # runs/ did not survive: the fixed row's record does not hold its model
@@ -91,8 +94,8 @@ def e2e_row(row: str, a, runs: Path) -> dict | None:
     t0 = time.time()
     if not (model / "card.json").exists():
         resume = ["--resume"] if (model / "train" / "last.ckpt").exists() else []
-        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", base, "--flow-weights", str(weights),
-               "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init),
+        miburi("gesture", "train", "--dataset", f"miburi:{a.data}:train", "--flow", net, "--flow-weights", str(weights),
+               "--flow-size", a.size, "--flow-pool", str(a.pool), "--end-to-end", "--init", str(init), *recipe,
                "--backbone", "small", "--optimizer", "adam", "--lr", "1e-4", "--flow-lr", "1e-5",
                "--epochs", str(a.e2e_epochs), "--ckpt-every", "20",  # steps of 10-20 s: a kill loses minutes, not half an hour
                "--out", str(model), "--quiet", *resume, log=runs / f"{row}.log")

@@ -386,6 +386,23 @@ def test_an_e2e_row_starts_from_its_fixed_rows_tsn_and_says_how_to_rebuild_it(ge
     assert res["row"] == "attflownext32-e2e" and res["epochs"] == a.e2e_epochs
 
 
+def test_the_learned_flow_e2e_row_trains_the_gesture_network_with_the_shipped_recipe(gesture, tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(gesture.run, "miburi_side_by_side", lambda cmds, log: calls.extend(cmds))
+    monkeypatch.setattr(gesture.run, "evaluate", lambda model, a, runs, row: {"test": {}, "unseen": {}})
+    a = gesture.parse_args([])
+    (tmp_path / "tsn" / "flownets-ft-k7l10").mkdir(parents=True)
+    (tmp_path / "tsn" / "flownets-ft-k7l10" / "card.json").write_text("{}")
+    assert "flownets-ft-k7l10-e2e" in gesture.DEFAULT_ROWS
+    res = gesture.tsn_row("flownets-ft-k7l10-e2e", a, tmp_path)
+    (train,) = calls
+    assert train[train.index("--flow") + 1] == "flownets" and "--end-to-end" in train
+    assert train[train.index("--init") + 1] == str(tmp_path / "tsn" / "flownets-ft-k7l10")
+    assert train[train.index("--flow-weights") + 1].endswith("flownets_w0.25_gestures.safetensors")  # the shipped one
+    assert train[train.index("--segments") + 1] == "7" and train[train.index("--length") + 1] == "10"
+    assert res["row"] == "flownets-ft-k7l10-e2e"
+
+
 def test_reevaluate_measures_a_finished_row_again_with_its_model_here(gesture, tmp_path, monkeypatch):
     calls = []
 
