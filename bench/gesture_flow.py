@@ -13,6 +13,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
     $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
     $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
+    $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --report-only
@@ -56,6 +57,12 @@ def parse_args(argv=None):
     p.add_argument("--from-study", action="store_true",
                    help="fine-tune each network from its flow-study Chairs weights (models/flow/study/NET) instead of "
                         "training from scratch; runs and rows are tagged NET-ft")
+    p.add_argument("--init", metavar="WEIGHTS",
+                   help="fine-tune one network from these weights instead (e.g. a plateau run's Chairs weights); "
+                        "tagged NET-ft-VARIANT, its start scored as NET-chairs-VARIANT")
+    p.add_argument("--norm", choices=["batch", "group", "none"],
+                   help="the blocks' normalisation (miburi flow train --norm; it must match --init's card); a "
+                        "GroupNorm run says so in --variant: gn...")
     p.add_argument("--stop-at", type=int, default=2000, help="train each network this far (resumable)")
     p.add_argument("--lr", default="3e-4")
     p.add_argument("--steps", type=int, default=20000,
@@ -91,7 +98,12 @@ def study(model: str) -> Path:
 
 
 def tag(a, model: str) -> str:
-    return (f"{model}-ft" if a.from_study else model) + (f"-{a.variant}" if a.variant else "")
+    return (f"{model}-ft" if a.from_study or a.init else model) + (f"-{a.variant}" if a.variant else "")
+
+
+def start_weights(a, model: str) -> Path | None:
+    """Where a fine-tuning run starts: --init, else the study's Chairs weights (--from-study)."""
+    return Path(a.init).resolve() if a.init else study(model) if a.from_study else None
 
 
 def train(a, model: str) -> None:
@@ -100,9 +112,9 @@ def train(a, model: str) -> None:
     if (out / "last.ckpt").exists():
         cmd += ["--resume"]
     else:
-        start = ["--init", str(study(model))] if a.from_study else [
-            "--weight-init", a.weight_init]
-        cmd += ["--model", model, "--width", a.width, *start,
+        init = start_weights(a, model)
+        start = ["--init", str(init)] if init else ["--weight-init", a.weight_init]
+        cmd += ["--model", model, "--width", a.width, *start, *(["--norm", a.norm] if a.norm else []),
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
                 "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment,
@@ -323,10 +335,13 @@ def gap(a) -> None:
 
 def arch_key(name: str) -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
-    `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`)."""
+    `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`), a
+    GroupNorm one its variant's `gn` (GroupNorm does not fold into the convs as BatchNorm does)."""
     net, _, size = name.partition("@")
     width = re.search(r"-w(\d*\.\d+)", net)
-    return net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + (f"@{size}" if size else "")
+    gn = re.search(r"-(ft|chairs)-gn", net)
+    return (net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + ("-gn" if gn else "")
+            + (f"@{size}" if size else ""))
 
 
 def _machine() -> str:
@@ -346,6 +361,8 @@ def main(argv=None) -> int:
     if a.time_only:
         a.report_only = True
     models = a.models.split(",")
+    if a.init and (len(models) != 1 or not a.variant):
+        raise SystemExit("--init fine-tunes one network (--models NET) and needs --variant to name the run")
     if not a.report_only:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
         for m in models:
@@ -364,9 +381,10 @@ def main(argv=None) -> int:
                 scores[key] = score(a, m, nets[m], size)
             elif kept.exists():
                 scores[key] = json.loads(kept.read_text())
-    if a.from_study:  # the starting point, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
+    if a.from_study or a.init:  # the starting point, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
         for m in a.models.split(","):
-            scores[f"{m}-chairs"] = score(a, f"{m}-chairs", study(m))
+            name = f"{m}-chairs-{a.variant}" if a.init else f"{m}-chairs"
+            scores[name] = score(a, name, start_weights(a, m))
     for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
     every_net = {}  # one trained run per architecture: weights do not change the time

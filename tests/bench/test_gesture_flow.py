@@ -1,5 +1,6 @@
 """bench/gesture_flow.py: the training command each recipe gives, and the report's rows."""
 
+import pytest
 from bench_scripts import load
 
 
@@ -30,6 +31,24 @@ def test_recipes_give_their_training_command_and_tag(tmp_path, monkeypatch):
     (tmp_path / "runs" / "flownets-ft" / "last.ckpt").write_bytes(b"")
     gf.train(gf.parse_args(["--from-study", "--runs", "runs", "--records", "records"]), "flownets")
     assert "--resume" in calls[-1] and "--init" not in calls[-1]  # a killed run continues, its recipe in its checkpoint
+
+
+def test_init_fine_tunes_one_network_from_given_weights_with_its_norm(tmp_path, monkeypatch):
+    gf = load("gesture_flow")
+    calls = []
+    monkeypatch.setattr(gf, "miburi", lambda *args: calls.append(list(args)))
+    monkeypatch.setattr(gf, "REPO", tmp_path)
+    weights = tmp_path / "plateau" / "model.safetensors"
+    a = gf.parse_args(["--init", str(weights), "--norm", "group", "--variant", "gn-noaug", "--runs", "runs",
+                       "--records", "records", "--models", "flownext32"])
+    gf.train(a, "flownext32")
+    cmd = calls[-1]
+    assert gf.tag(a, "flownext32") == "flownext32-ft-gn-noaug"
+    assert cmd[cmd.index("--init") + 1] == str(weights) and cmd[cmd.index("--norm") + 1] == "group"
+    assert gf.arch_key("flownext32-ft-gn-noaug@160x120") == "flownext32-gn@160x120"  # timed as its own network
+    assert gf.arch_key("flownext32-chairs-gn-noaug") == "flownext32-gn" and gf.arch_key("flownext32-ft-noaug") == "flownext32"
+    with pytest.raises(SystemExit, match="--variant"):
+        gf.main(["--init", str(weights), "--models", "flownext32"])
 
 
 def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeypatch):
