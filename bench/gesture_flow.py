@@ -203,7 +203,8 @@ def report(a, scores: dict, timing: dict | None) -> str:
         f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
         "resized back to 320x240; ms per 320x240 pair (resizing included; one run per network: weights do not change it), "
         "methods alternating in one process. "
-        "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts; a row "
+        "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts "
+        "(NET-chairs-VARIANT: the weights a NET-ft-VARIANT run started from, `--init`); a row "
         "with a further suffix is a recipe variant of one network (its card in the records says how it differs).", "",
         "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
         "|---|---:|---:|---:|---:|---:|---:|", *rows, "",
