@@ -78,15 +78,16 @@ def flow_args(row: str, a, runs: Path | None = None) -> list[str] | None:
 
 def e2e_row(row: str, a, runs: Path) -> dict | None:
     """The paper's training: flow network and TSN together, here from the fixed-flow row's TSN and
-    its flow network's weights (the study's, or the gesture-trained ones of an -ft row; a -k7l10 row
-    keeps its recognizer's recipe), 5 epochs of frames decoded on the fly; the flow keeps an EPE
-    term to the generated set's exact flow."""
+    the network its flow came from (flow_args: the study's weights, or an -ft row's gesture-trained
+    ones; a -k7l10 row keeps its recognizer's recipe), --e2e-epochs of frames decoded on the fly;
+    the flow keeps an EPE term to the generated set's exact flow."""
     base = row[: -len(E2E)]
-    net, recipe = (base[: -len(V2)], V2_FLAGS) if base.endswith(V2) else (base, [])
-    net, weights = (net[: -len(FT)], gesture_flow(net[: -len(FT)], a, runs)) if net.endswith(FT) else (net, study_weights(net, a))
-    init = runs / "tsn" / base
-    if weights is None:
+    recipe = V2_FLAGS if base.endswith(V2) else []
+    fa = flow_args(base.removesuffix(V2), a, runs)
+    if fa is None:
         return None
+    net, weights = fa[1], fa[fa.index("--weights") + 1]
+    init = runs / "tsn" / base
     if not (init / "card.json").exists():  # runs/ did not survive: the fixed row's record does not hold its model
         print(f"{row}: starts from {init}, not on this machine; build it with --rows {base},{row} --rerun {base}", flush=True)
         return None

@@ -7,6 +7,7 @@ import sys
 from miburi.cli.args import add_config_flags, config_values, devices, positive_int
 from miburi.cli.flow import parse_size, positive_float, with_gesture_data
 from miburi.errors import MiburiError
+from miburi.flow.losses import LOSS_WEIGHTS
 from miburi.flow.models.blocks import NORMS
 from miburi.flow.models.encoder import STAGE_NAMES, STEMS
 from miburi.flow.models.flownet import ARCH_DEFAULTS
@@ -53,7 +54,7 @@ _TRAIN_FLAGS = [
     ("--loss-reduction", "loss_reduction", dict(choices=["sum", "mean"],
                                                 help="per scale, EPE summed over pixels (default, Caffe FlowNet's: the "
                                                      "finest scale weighs most) or averaged (every scale by its weight)")),
-    ("--loss-weight", "loss_weight", dict(choices=["uniform", "motion"],
+    ("--loss-weight", "loss_weight", dict(choices=LOSS_WEIGHTS,
                                           help="per pixel, every pixel alike (default) or 1 + its true motion in px "
                                                "(fast limbs count: most of a gesturing person stands still)")),
     ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),

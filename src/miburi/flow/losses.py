@@ -27,6 +27,7 @@ import torch
 import torch.nn.functional as F
 
 DIV_FLOW = 20.0
+LOSS_WEIGHTS = ("uniform", "motion")  # per pixel: every pixel alike, or 1 + its true motion (motion_weight)
 SCALE_WEIGHTS: dict[int, float] = {1: 0.005, 2: 0.005, 4: 0.005, 8: 0.01, 16: 0.02, 32: 0.08, 64: 0.32}
 
 

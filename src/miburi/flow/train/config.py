@@ -6,13 +6,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from miburi.errors import MiburiError
+from miburi.flow.losses import LOSS_WEIGHTS
 from miburi.flow.models.init import INITS
 from miburi.flow.precision import PRECISIONS, accelerator, cpu_has_bf16, resolve_precision  # noqa: F401
 from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-LOSS_WEIGHTS = ("uniform", "motion")
 FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
