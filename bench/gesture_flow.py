@@ -13,6 +13,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
     $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
     $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
+    $P --models flownets --steps 2000 --augment none --loss-weight motion-pair --variant noaug-mpair
     $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
@@ -33,6 +34,8 @@ from pathlib import Path
 from studylib.records import keep_run, val_curve, write_record
 from studylib.runner import miburi
 from studylib.sections import replace_section
+
+from miburi.flow.losses import LOSS_WEIGHTS
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
@@ -70,7 +73,7 @@ def parse_args(argv=None):
     p.add_argument("--gestures-only", action="store_true", help="no Chairs-synth pairs in the training mix")
     p.add_argument("--augment", default="flownet", choices=["flownet", "geometric", "none"],
                    help="`flow train --augment`: none trains on the pairs as the camera gives them (crops only)")
-    p.add_argument("--loss-weight", default="uniform", choices=["uniform", "motion"],
+    p.add_argument("--loss-weight", default="uniform", choices=LOSS_WEIGHTS,
                    help="per-pixel loss weight (miburi flow train --loss-weight; say so in --variant)")
     p.add_argument("--variant", default="",
                    help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")

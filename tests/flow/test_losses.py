@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from miburi.flow.losses import DIV_FLOW, SCALE_WEIGHTS, multiscale_loss, pool_ground_truth
+from miburi.flow.losses import DIV_FLOW, SCALE_WEIGHTS, multiscale_loss, pixel_weights, pool_ground_truth
 from miburi.flow.models import create_model
 
 
@@ -100,7 +100,23 @@ def test_motion_weight_scales_each_pixel_by_one_plus_its_true_motion():
     out = {"flows": [pred], "padding": (0, 0, 0, 0)}
     valid = torch.ones(1, 1, 2)
     plain, logs = multiscale_loss(out, gt, valid, weights={1: 1.0})
-    weighted, logs_w = multiscale_loss(out, gt, valid, weights={1: 1.0}, motion_weight=True)
+    weighted, logs_w = multiscale_loss(out, gt, valid, weights={1: 1.0}, loss_weight="motion")
     assert float(plain) == pytest.approx(2 / DIV_FLOW)
     assert float(weighted) == pytest.approx((1 + 5) / DIV_FLOW)  # still pixel x1, moving one x(1 + 4)
     assert float(logs_w["epe_1/1"]) == pytest.approx(float(logs["epe_1/1"]))  # logged EPE stays the plain one
+
+
+def test_motion_pair_weight_moves_loss_to_moving_pixels_inside_each_pair():
+    # pair 0: one still pixel, one moving 4 px; pair 1: both moving 20 px (a Chairs pair), capped alike
+    gt = torch.zeros(2, 2, 1, 2)
+    gt[0, 0, 0, 1] = 4.0
+    gt[1, 0] = 20.0
+    valid = torch.ones(2, 1, 2)
+    w = pixel_weights(gt, valid, "motion-pair")
+    assert torch.allclose(w.sum((1, 2)), torch.tensor([2.0, 2.0]))  # each pair keeps its share
+    assert float(w[0, 0, 1]) == pytest.approx(2 * 5 / 6)  # (1 + 4) / mean(1, 5)
+    assert torch.allclose(w[1], torch.ones(1, 2))  # uniform motion: uniform weight, however fast
+    gt[1, 0, 0, 0] = 100.0  # beyond the cap: still the same weight as 20 px
+    assert torch.allclose(pixel_weights(gt, valid, "motion-pair")[1], torch.ones(1, 2))
+    with pytest.raises(ValueError, match="loss weight"):
+        pixel_weights(gt, valid, "speed")

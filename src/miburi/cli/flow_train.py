@@ -55,7 +55,8 @@ _TRAIN_FLAGS = [
                                                 help="per scale, EPE summed over pixels (default, Caffe FlowNet's: the "
                                                      "finest scale weighs most) or averaged (every scale by its weight)")),
     ("--loss-weight", "loss_weight", dict(choices=LOSS_WEIGHTS,
-                                          help="per pixel, every pixel alike (default) or 1 + its true motion in px "
+                                          help="per pixel: every pixel alike (default), 1 + its true motion in px, or "
+                                               "motion-pair: that capped at 8 px and normalised within each pair "
                                                "(fast limbs count: most of a gesturing person stands still)")),
     ("--augment", "augment", dict(choices=["flownet", "geometric", "none"], help="augmentation (default flownet)")),
     ("--precision", "precision", dict(choices=["auto", "bf16", "fp32", "16-mixed"],

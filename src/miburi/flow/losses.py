@@ -12,10 +12,14 @@ sides are divided by 20 here). Choices, written down because FlowNet's papers le
   ``l2_per_location`` (and ClementPinard's FlowNetPytorch) does; ``reduction="mean"`` averages
   over valid pixels instead (NVIDIA's flownet2-pytorch). The sum makes a scale's weight grow
   with its pixel count, which is what Caffe's weights were tuned for.
-- Per-pixel weights (``motion_weight``, off by default): each pixel's EPE times 1 + its true
-  motion in pixels. On camera footage of a gesturing person 92 % of the person's pixels move
-  under 1 px, so an unweighted loss is won on still pixels and the fast thin limbs, where the
-  flow matters for recognition, barely count (docs/results.md, issue 19 item 2).
+- Per-pixel weights (``loss_weight``, "uniform" by default). On camera footage of a gesturing
+  person 92 % of the person's pixels move under 1 px, so an unweighted loss is won on still
+  pixels and the fast thin limbs, where the flow matters for recognition, barely count
+  (docs/results.md, issue 19 item 2). "motion": each pixel's EPE times 1 + its true motion in
+  px; in a mix with Chairs pairs (10 px and more everywhere) that hands the loss to them.
+  "motion-pair": 1 + the motion capped at MOTION_CAP_PX, divided by its mean over the pair's
+  valid pixels, so every pair keeps its share of the loss and only moves it, inside the pair,
+  from still pixels to moving ones (a Chairs pair, moving everywhere, stays near uniform).
 - Validity: the ground truth is padded exactly as the network padded its input (valid = 0 in
   the margin), then flow*valid and valid are pooled separately; the pooled flow is their ratio
   and each coarse pixel counts with the fraction of valid pixels under it.
@@ -27,7 +31,8 @@ import torch
 import torch.nn.functional as F
 
 DIV_FLOW = 20.0
-LOSS_WEIGHTS = ("uniform", "motion")  # per pixel: every pixel alike, or 1 + its true motion (motion_weight)
+LOSS_WEIGHTS = ("uniform", "motion", "motion-pair")  # per pixel (pixel_weights)
+MOTION_CAP_PX = 8.0  # "motion-pair": motion above this counts as this (a fast limb, not a Chairs object)
 SCALE_WEIGHTS: dict[int, float] = {1: 0.005, 2: 0.005, 4: 0.005, 8: 0.01, 16: 0.02, 32: 0.08, 64: 0.32}
 
 
@@ -49,6 +54,20 @@ def pool_ground_truth(flow: torch.Tensor, valid: torch.Tensor, factor: int) -> t
     return pooled_f, pooled_v.squeeze(1)
 
 
+def pixel_weights(gt_px: torch.Tensor, valid: torch.Tensor, kind: str) -> torch.Tensor | None:
+    """(B,h,w) weight of each pixel's EPE for (B,2,h,w) true flow in px, or None for uniform."""
+    if kind == "uniform":
+        return None
+    motion = torch.linalg.vector_norm(gt_px, dim=1)
+    if kind == "motion":
+        return 1.0 + motion
+    if kind != "motion-pair":
+        raise ValueError(f"loss weight must be one of {', '.join(LOSS_WEIGHTS)}, got {kind!r}")
+    raw = 1.0 + motion.clamp(max=MOTION_CAP_PX)
+    mean = (raw * valid).sum((1, 2), keepdim=True) / valid.sum((1, 2), keepdim=True).clamp_min(1e-6)
+    return raw / mean
+
+
 def scale_factor(pred: torch.Tensor, padded_hw: tuple[int, int]) -> int:
     h, w = padded_hw
     fh, fw = h / pred.shape[-2], w / pred.shape[-1]
@@ -60,7 +79,7 @@ def scale_factor(pred: torch.Tensor, padded_hw: tuple[int, int]) -> int:
 
 def multiscale_loss(
     out: dict, flow: torch.Tensor, valid: torch.Tensor, *, reduction: str = "sum", weights: dict[int, float] | None = None,
-    motion_weight: bool = False,
+    loss_weight: str = "uniform",
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Total loss and, for logging, each scale's EPE in pixels (mean over valid pixels, detached).
 
@@ -84,7 +103,8 @@ def multiscale_loss(
         gt, w = pool_ground_truth(flow, valid, factor)
         epe = torch.linalg.vector_norm(pred.float() / DIV_FLOW - gt, dim=1) * w
         n_valid = w.sum().clamp_min(1e-6)
-        weighted = epe * (1.0 + torch.linalg.vector_norm(gt, dim=1) * DIV_FLOW) if motion_weight else epe
+        pw = pixel_weights(gt * DIV_FLOW, w, loss_weight)
+        weighted = epe if pw is None else epe * pw
         term = weighted.sum() / batch if reduction == "sum" else weighted.sum() / n_valid
         total = total + weights[factor] * term
         logs[f"epe_1/{factor}"] = (epe.sum() / n_valid).detach() * DIV_FLOW

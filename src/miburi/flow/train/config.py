@@ -37,7 +37,7 @@ class TrainConfig(StoredConfig):
     lr: float = 1e-4
     weight_decay: float = 4e-4
     loss_reduction: str = "sum"  # per scale: EPE summed over pixels (Caffe FlowNet's) or averaged (flow.losses)
-    loss_weight: str = "uniform"  # per pixel: every pixel alike, or "motion": 1 + its true motion in px (flow.losses)
+    loss_weight: str = "uniform"  # per pixel: flow.losses.LOSS_WEIGHTS (pixel_weights says how each weighs)
     schedule: str = "scaled"
     augment: str = "flownet"
     precision: str = "auto"

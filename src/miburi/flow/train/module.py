@@ -99,7 +99,7 @@ class FlowTrainModule(L.LightningModule):
                                  share=share)
         out = self.model(img1, img2)
         loss, logs = multiscale_loss(out, batch["flow"], batch["valid"], reduction=self.loss_reduction,
-                                     motion_weight=self.loss_weight == "motion")
+                                     loss_weight=self.loss_weight)
         value = float(loss.detach())
         if not math.isfinite(value):
             raise NonFiniteLoss(step, value)
