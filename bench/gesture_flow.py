@@ -196,6 +196,7 @@ def report(a, scores: dict, timing: dict | None) -> str:
                     f"{s['unseen']['mean_epe']:.3f} | {s['chairs']['mean_epe']:.2f} | "
                     + (f"{ms:.1f}" if ms is not None else "–") + " |")
     plot(a, sorted(d.name for d in (REPO / a.records).iterdir() if (d / "log.jsonl").exists()))
+    speed_plot(a, scores, (timing or {}).get("ms", {}))
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
@@ -211,7 +212,46 @@ def report(a, scores: dict, timing: dict | None) -> str:
         "with a further suffix is a recipe variant of one network (its card in the records says how it differs).", "",
         "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
         "|---|---:|---:|---:|---:|---:|---:|", *rows, "",
-        f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "", END])
+        f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "",
+        f"![person EPE against time per pair]({os.path.relpath(REPO / speed_path(a), (REPO / a.results).parent)})", "",
+        END])
+
+
+def speed_path(a) -> Path:
+    return Path(a.plot).with_name(Path(a.plot).stem + "_speed.png")
+
+
+def speed_plot(a, scores: dict, ms: dict) -> None:
+    """The issue's target as a picture: person EPE on the unseen people against ms per 320x240 pair;
+    a method beats DIS-medium only in the box below and left of it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from matplotlib.ticker import ScalarFormatter
+
+    points = {n: (t, s["unseen"]["mean_epe_person"]) for n, s in scores.items()  # trained for gestures, and DIS
+              if ("-ft" in n or n in CLASSICAL) and (t := ms.get(n, ms.get(arch_key(n)))) is not None
+              and "mean_epe_person" in s.get("unseen", {})}
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for n, (t, e) in points.items():
+        style = ("s", "k") if n in CLASSICAL else ("^", "tab:orange") if "@" in n else ("o", "tab:blue")
+        ax.plot(t, e, style[0], color=style[1], ms=5)
+        ax.annotate(n.replace("-ft", ""), (t, e), fontsize=6, xytext=(3, 2), textcoords="offset points")
+    if "dis-medium" in points:
+        t, e = points["dis-medium"]
+        ax.axvline(t, color="k", ls=":", lw=1), ax.axhline(e, color="k", ls=":", lw=1)
+    if "zero" in scores:
+        ax.axhline(scores["zero"]["unseen"]["mean_epe_person"], color="tab:red", ls="--", lw=1, label="zero flow")
+        ax.legend(fontsize=8)
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(ScalarFormatter()), ax.xaxis.set_minor_formatter(ScalarFormatter())
+    ax.tick_params(axis="x", which="minor", labelsize=7)
+    ax.set_xlabel("ms per 320x240 pair (one thread; triangles: on frames at 160x120)"), ax.set_ylabel("person EPE, unseen people (px)")
+    ax.set_title("learned flow against DIS-medium: the target is below and left of the dotted lines", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(REPO / speed_path(a), dpi=110)
 
 
 def plot(a, models: list[str]) -> None:
