@@ -17,7 +17,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
-    .venv/bin/python bench/gesture_flow.py --viz | --gap | --report-only
+    .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
 """
 
 from __future__ import annotations
@@ -89,6 +89,9 @@ def parse_args(argv=None):
     p.add_argument("--gap", action="store_true",
                    help="only where the shipped network's person error is, by true speed, against DIS-medium and its "
                         "Chairs start, and how much motion each puts on the still background (gap.json)")
+    p.add_argument("--floor", action="store_true",
+                   help="only the EPE of the exact flow itself at 1/2, 1/4, 1/8 resolution, upsampled: the best a "
+                        "network whose finest output is there can reach (floor.json)")
     p.add_argument("--time-only", action="store_true",
                    help="only the timing of every trained run (every other job paused), then the report")
     p.add_argument("--no-time", dest="time", action="store_false", help="skip the timing")
@@ -228,7 +231,6 @@ def speed_plot(a, scores: dict, ms: dict) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     from matplotlib.ticker import ScalarFormatter
 
     points = {n: (t, s["unseen"]["mean_epe_person"]) for n, s in scores.items()  # trained for gestures, and DIS
@@ -329,6 +331,48 @@ def timing_name(threads: int) -> str:
 BINS = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0, float("inf"))  # px of true motion
 
 
+def floor(a) -> None:
+    """The best a network whose finest output is at 1/F can do on the person: the exact flow
+    pooled to 1/F as the loss pools it (after the network's padding to a multiple of 64), then
+    upsampled back as FlowNetS's output is (bilinear), against the exact flow. Mean over the
+    unseen people's pairs of each pair's mean, as `flow eval` reports."""
+    import numpy as np
+    import torch
+    import torch.nn.functional as F
+
+    from miburi.cli.flow import with_gesture_data
+    from miburi.flow.data.spec import parse_dataset_spec
+    from miburi.flow.losses import pool_ground_truth
+    from miburi.flow.metrics import masked_mean
+    from miburi.flow.models.layers import Padder
+
+    torch.set_num_threads(a.threads)
+    with_gesture_data()
+    spec = f"gestures:{a.unseen}:all"
+    ds = parse_dataset_spec(spec)
+    factors = (2, 4, 8)
+    person = {f: [] for f in factors}
+    frame = {f: [] for f in factors}
+    for i in range(len(ds)):
+        _, _, gt, valid = ds[i]
+        mask = torch.as_tensor(ds.masks(i, boundary=False)["person"])
+        padder = Padder(gt[None].shape, multiple=64)
+        padded = padder(gt[None])
+        for f in factors:
+            coarse, _ = pool_ground_truth(padded, torch.ones_like(padded[:, 0]), f)
+            back = padder.unpad(F.interpolate(coarse, size=padded.shape[-2:], mode="bilinear", align_corners=False))[0]
+            err = (back - gt).norm(dim=0)
+            frame[f].append(masked_mean(err, valid.bool()))
+            if mask.any():
+                person[f].append(masked_mean(err, mask))
+    record = {"date": dt.date.today().isoformat(), "machine": _machine(), "dataset": spec, "pairs": len(ds),
+              "upsampling": "bilinear, align_corners=False (FlowNetS's x4)",
+              "person_epe": {f"1/{f}": round(float(np.mean(person[f])), 4) for f in factors},
+              "frame_epe": {f"1/{f}": round(float(np.mean(frame[f])), 4) for f in factors}}
+    write_record(REPO / a.records / "floor.json", record)
+    print(json.dumps(record, indent=1))
+
+
 def gap(a) -> None:
     """Per-pixel errors over ~60 validation pairs spread through the set: on the person by the
     true speed of each pixel, and the mean speed each method gives the background."""
@@ -401,6 +445,9 @@ def main(argv=None) -> int:
         return 0
     if a.gap:
         gap(a)
+        return 0
+    if a.floor:
+        floor(a)
         return 0
     if a.time_only:
         a.report_only = True
