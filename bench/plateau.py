@@ -104,7 +104,8 @@ def run(a, model: str, init: str) -> None:
         variant = VARIANTS.get(init, ("", ["--weight-init", init]))
         width = variant[2] if len(variant) > 2 else "0.25"
         lr = variant[3] if len(variant) > 3 else "3e-4"
-        cmd += ["--model", model, "--width", width, *variant[1],
+        norm = [] if "--norm" in variant[1] else ["--norm", "batch"]  # the study's BatchNorm, not flow train's default
+        cmd += ["--model", model, "--width", width, *variant[1], *norm,
                 "--dataset", f"chairs:{a.data}:train",
                 "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--val-every", "250", "--steps", "20000",
                 "--batch", "8", "--crop", "128x192", "--lr", lr, "--seed", "0", "--threads", str(a.threads),

@@ -108,8 +108,8 @@ def main(argv=None) -> int:
         out = runs / m
         t = time.time()
         try:
-            miburi("flow", "train", "--model", m, "--width", str(a.width), "--dataset", f"chairs:{a.data}:train",
-                   "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--steps", str(a.steps), "--batch", str(a.batch),
+            miburi("flow", "train", "--model", m, "--width", str(a.width), "--norm", "batch",  # the paper's blocks
+                   "--dataset", f"chairs:{a.data}:train", "--val", f"chairs:{a.data}:test", "--val-limit", "100", "--steps", str(a.steps), "--batch", str(a.batch),
                    "--crop", a.crop, "--schedule", "scaled", "--lr", str(a.lr), "--seed", str(a.seed),
                    "--val-every", str(a.val_every), "--stop-at", str(a.stop_at), "--out", str(out), "--quiet",
                    *(["--resume"] if (out / "last.ckpt").exists() else []), log=runs / f"{m}.log")

@@ -19,8 +19,8 @@ def probe(model: str, a, runs: Path) -> float | None:
         if out.exists():
             for f in out.iterdir():
                 f.unlink()
-        miburi("flow", "train", "--model", model, "--width", str(a.width), "--dataset", f"chairs:{a.data}:train",
-               "--steps", str(a.measure_steps), "--batch", str(a.batch), "--crop", a.crop, "--log-every", "1",
+        miburi("flow", "train", "--model", model, "--width", str(a.width), "--norm", "batch",
+               "--dataset", f"chairs:{a.data}:train", "--steps", str(a.measure_steps), "--batch", str(a.batch), "--crop", a.crop, "--log-every", "1",
                "--ckpt-every", str(a.measure_steps), "--seed", str(a.seed), "--out", str(out), "--quiet",
                log=runs / "probe.log")
     rows = [json.loads(x) for x in log.read_text().splitlines() if '"loss"' in x]

@@ -352,3 +352,20 @@ def test_a_run_whose_every_sample_is_skipped_fails_and_exports_nothing(chairs, t
         with pytest.raises(MiburiError, match=msg):
             train(cfg)
         assert not list(out.glob("*.safetensors"))
+
+
+def test_norm_defaults_to_groupnorm_for_bottleneck_networks_and_to_the_init_weights_own(chairs, tmp_path):
+    common = ["--dataset", f"chairs:{chairs}:train", "--steps", "1", "--batch", "2", "--crop", "64x96",
+              "--augment", "none", "--workers", "0", "--quiet"]
+
+    def arch(name: str, *args: str) -> dict:
+        assert main(["flow", "train", "--out", str(tmp_path / name), *args, *common]) == 0
+        return json.loads((tmp_path / name / "model.json").read_text()).get("arch") or {}
+
+    assert arch("next", "--model", "flownext32", "--width", "0.25") == {"norm": "group"}  # off the plateau
+    assert arch("inc", "--model", "flownetinc", "--width", "0.25") == {"norm": "group"}
+    assert arch("res", "--model", "flownetres", "--width", "0.25") == {}  # dense blocks: BatchNorm
+    assert arch("bn", "--model", "flownext32", "--width", "0.25", "--norm", "batch") == {}  # asked for
+    # fine-tuning keeps the norm of the weights it starts from, either way
+    assert arch("from-bn", "--init", str(tmp_path / "bn" / "model.safetensors")) == {}
+    assert arch("from-gn", "--init", str(tmp_path / "next" / "model.safetensors")) == {"norm": "group"}

@@ -30,8 +30,10 @@ _TRAIN_FLAGS = [
                                         help="STAGE (e.g. conv6) and every deeper stage as FlowNetS's plain conv, "
                                              "the network's blocks before it (docs/results.md, the plateau)")),
     ("--norm", "norm", dict(choices=list(NORMS),
-                            help="the block networks' normalisation: batch (default, the ImageNet blocks'), group "
-                                 "(GroupNorm: no batch statistics) or none (docs/results.md, the plateau)")),
+                            help="the block networks' normalisation: batch (the ImageNet blocks'), group (GroupNorm: no "
+                                 "batch statistics) or none. Default: the --init weights' own, else group for the "
+                                 "bottleneck networks (NeXt, Inception: under BatchNorm they sit at zero flow for "
+                                 "thousands of steps; docs/results.md, the plateau), batch for the others")),
     ("--init", "init", dict(metavar="F.safetensors", help="start from these weights (fine-tuning, e.g. Chairs -> "
                                                           "gestures:); their card sets --model and --width")),
     ("--weight-init", "weight_init", dict(choices=list(INITS),
@@ -115,6 +117,10 @@ def cmd_train(args) -> int:
         torch.set_num_threads(args.threads)
     if args.init and not args.resume:
         _model_of_init(args)
+    if not args.resume and args.norm is None and args.model:
+        from miburi.flow.train.config import default_norm
+
+        args.norm = default_norm(args.model, args.init)
     explicit, values = config_values(args, _TRAIN_FLAGS, needs=("model", "dataset"), command="flow train")
     if "crop" in values:
         values["crop"] = parse_crop(values["crop"])

@@ -17,6 +17,24 @@ FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from"
                    "seed")
 
 
+# Bottleneck blocks (NeXt's 1x1-kxk-1x1, Inception's 1x1-reduced branches) sit at zero flow for
+# thousands of steps under BatchNorm and leave it under GroupNorm (docs/results.md, the plateau);
+# FlowNetRes's dense blocks leave it under BatchNorm, and FlowNetS has no norm layers.
+GROUPNORM_BLOCKS = ("next32", "next64", "inc")
+
+
+def default_norm(model: str, init: str | None = None) -> str:
+    """A new run's --norm when none is given: the --init weights' own, else GroupNorm for the
+    bottleneck networks (BatchNorm, the dataclass default, is what every stored network has)."""
+    from miburi.flow.models import model_info
+    from miburi.flow.weights import read_card
+
+    if init:
+        return (read_card(init).get("arch") or {}).get("norm", "batch")
+    tags = model_info(model).tags
+    return "group" if tags and tags[0] in GROUPNORM_BLOCKS else "batch"
+
+
 @dataclass
 class TrainConfig(StoredConfig):
     model: str
