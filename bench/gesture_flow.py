@@ -82,6 +82,9 @@ def parse_args(argv=None):
                         "resolution the TSN, which pools the field by 2, can take)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=20, help="timed forwards per method and round")
+    p.add_argument("--paths", default="onnxruntime,compile",
+                   help="runtime paths timed for each network besides eager (miburi.flow.runtime.prepare, fp32); "
+                        "the report gives the fastest")
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--viz", nargs="*", metavar="WEIGHTS",
                    help="only a picture (docs/img/gesture_flow_viz.png): one validation pair's exact flow beside "
@@ -169,35 +172,49 @@ def time_all(a, nets: dict[str, Path]) -> dict:
     from miburi.flow.evaluate import measure_runtime
     from miburi.flow.methods import load_method
     from miburi.flow.resized import AtSize
+    from miburi.flow.runtime import prepare
 
     torch.set_num_threads(a.threads)
     cv2.setNumThreads(a.threads)  # DIS on as many threads as the networks
     methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
     if a.half:
         methods |= {f"{n}@{HALF}": AtSize(load_method(weights=str(w)), (160, 120)).eval() for n, w in nets.items()}
+    for path in filter(None, a.paths.split(",")):  # the same network, exported / compiled for 320x240, fp32
+        methods |= {f"{n}[{path}]": prepare(load_method(weights=str(w)), precision="fp32", backend=path, size=(240, 320))
+                    for n, w in nets.items()}
     times: dict[str, list[float]] = {n: [] for n in methods}
     for _ in range(3):
         for n, m in methods.items():
             times[n].append(measure_runtime(m, height=240, width=320, repeats=a.repeats, warmup=3)["median_s"])
     record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(), "threads": a.threads,
-              "size": "320x240", "rounds": 3, "repeats": a.repeats,
+              "size": "320x240", "rounds": 3, "repeats": a.repeats, "eager": "miburi.flow.methods.load_method, fp32",
+              "paths": [p for p in a.paths.split(",") if p],
               "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
               "ms_rounds": {n: [round(1e3 * x, 2) for x in t] for n, t in times.items()}}
     write_record(REPO / a.records / timing_name(a.threads), record)
     return record
 
 
+def fastest(ms: dict, name: str) -> tuple[float, str] | None:
+    """A row's fastest timed runtime path: (ms, path), eager or one of --paths (`NET[path]` keys)."""
+    key = name if name in ms else arch_key(name)
+    timed = [(ms[k], p) for k, p in [(key, "eager"), *((k, k[len(key) + 1:-1]) for k in ms if k.startswith(key + "["))]
+             if k in ms]
+    return min(timed) if timed else None
+
+
 def report(a, scores: dict, timing: dict | None) -> str:
     rows = []
+    ms = (timing or {}).get("ms", {})
     for name, s in scores.items():
-        ms = (timing or {}).get("ms", {})
-        ms = ms.get(name, ms.get(arch_key(name)))
+        eager, best = ms.get(name, ms.get(arch_key(name))), fastest(ms, name)
         steps = s.get("steps")
         val = s.get("val", {}).get("mean_epe_person")
         rows.append(f"| {name} | {steps if steps is not None else '–'} | " + (f"{val:.3f}" if val is not None else "–")
                     + f" | {s['unseen'].get('mean_epe_person', float('nan')):.3f} | "
                     f"{s['unseen']['mean_epe']:.3f} | {s['chairs']['mean_epe']:.2f} | "
-                    + (f"{ms:.1f}" if ms is not None else "–") + " |")
+                    + (f"{eager:.1f}" if eager is not None else "–") + " | "
+                    + (f"{best[0]:.1f} ({best[1]})" if best and best[1] != "eager" else "–") + " |")
     plot(a, sorted(d.name for d in (REPO / a.records).iterdir() if (d / "log.jsonl").exists()))
     speed_plot(a, scores, (timing or {}).get("ms", {}))
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
@@ -209,12 +226,15 @@ def report(a, scores: dict, timing: dict | None) -> str:
         f"(`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
         f"whole frame) and on `chairs:{a.chairs}:test`; @160x120: the network on frames resized to it, its flow "
         "resized back to 320x240; ms per 320x240 pair (resizing included; one run per network: weights do not change it), "
-        "methods alternating in one process. "
+        "methods alternating in one process, the networks eager in fp32 and, where timed, through the faster of the "
+        f"other runtime paths ({', '.join((timing or {}).get('paths', [])) or 'none timed'}; fp32, "
+        "`miburi.flow.runtime.prepare`). "
         "NET-chairs: the flow study's Chairs-only weights (models/flow/study), where each NET-ft run starts "
         "(NET-chairs-VARIANT: the weights a NET-ft-VARIANT run started from, `--init`); a row "
         "with a further suffix is a recipe variant of one network (its card in the records says how it differs).", "",
-        "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair |",
-        "|---|---:|---:|---:|---:|---:|---:|", *rows, "",
+        "| method | steps | person EPE, validation | person EPE, unseen | frame EPE, unseen | Chairs-synth EPE | ms / pair "
+        "| fastest other path, ms |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|", *rows, "",
         f"![gesture-flow curves]({os.path.relpath(REPO / a.plot, (REPO / a.results).parent)})", "",
         f"![person EPE against time per pair]({os.path.relpath(REPO / speed_path(a), (REPO / a.results).parent)})", "",
         END])
@@ -233,8 +253,8 @@ def speed_plot(a, scores: dict, ms: dict) -> None:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import ScalarFormatter
 
-    points = {n: (t, s["unseen"]["mean_epe_person"]) for n, s in scores.items()  # trained for gestures, and DIS
-              if ("-ft" in n or n in CLASSICAL) and (t := ms.get(n, ms.get(arch_key(n)))) is not None
+    points = {n: (t[0], s["unseen"]["mean_epe_person"]) for n, s in scores.items()  # trained for gestures, and DIS
+              if ("-ft" in n or n in CLASSICAL) and (t := fastest(ms, n)) is not None
               and "mean_epe_person" in s.get("unseen", {})}
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     for n, (t, e) in points.items():
@@ -250,7 +270,7 @@ def speed_plot(a, scores: dict, ms: dict) -> None:
     ax.set_xscale("log")
     ax.xaxis.set_major_formatter(ScalarFormatter()), ax.xaxis.set_minor_formatter(ScalarFormatter())
     ax.tick_params(axis="x", which="minor", labelsize=7)
-    ax.set_xlabel("ms per 320x240 pair (one thread; triangles: on frames at 160x120)"), ax.set_ylabel("person EPE, unseen people (px)")
+    ax.set_xlabel("ms per 320x240 pair, fastest runtime path (one thread; triangles: on frames at 160x120)"), ax.set_ylabel("person EPE, unseen people (px)")
     ax.set_title("learned flow against DIS-medium: the target is below and left of the dotted lines", fontsize=9)
     fig.tight_layout()
     fig.savefig(REPO / speed_path(a), dpi=110)

@@ -60,11 +60,16 @@ def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeyp
                              "chairs": {"mean_epe": 2.28}},
               "flownets-ft": {"steps": 2000, "unseen": {"mean_epe": 0.5, "mean_epe_person": 0.3}, "chairs": {"mean_epe": 4.0}}}
     scores["flownets-ft-noaug@160x120"] = {**scores["flownets-ft"], "steps": 6000}
-    timing = {"ms": {"dis-medium": 12.04, "flownets@160x120": 9.0}, "date": "2026-12-21T10:00", "threads": 1}
+    timing = {"ms": {"dis-medium": 12.04, "flownets@160x120": 9.0, "flownets": 18.6, "flownets[onnxruntime]": 10.2,
+                     "flownets[compile]": 15.0, "flownets-w0.125": 8.0}, "date": "2026-12-21T10:00", "threads": 1,
+              "paths": ["onnxruntime", "compile"]}
     text = gf.report(a, scores, timing)
     rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ") and "method" not in line}
-    assert rows["dis-medium"] == "| dis-medium | – | 0.150 | 0.140 | 0.350 | 2.28 | 12.0 |"
-    assert rows["flownets-ft"] == "| flownets-ft | 2000 | – | 0.300 | 0.500 | 4.00 | – |"  # scored before the column existed
-    assert rows["flownets-ft-noaug@160x120"].endswith("| 9.0 |")  # the network's time at that size, whatever its weights
+    assert rows["dis-medium"] == "| dis-medium | – | 0.150 | 0.140 | 0.350 | 2.28 | 12.0 | – |"
+    # no validation score: scored before the column existed; eager, then the fastest other path
+    assert rows["flownets-ft"] == "| flownets-ft | 2000 | – | 0.300 | 0.500 | 4.00 | 18.6 | 10.2 (onnxruntime) |"
+    assert rows["flownets-ft-noaug@160x120"].endswith("| 9.0 | – |")  # the network's time at that size, whatever its weights
+    assert gf.fastest(timing["ms"], "flownets-ft-w0.125-x") == (8.0, "eager")  # another width: not flownets' paths
     assert gf.arch_key("flownets-w0.125-noaug-6k@160x120") == "flownets-w0.125@160x120"  # but not whatever its width
     assert text.startswith(gf.BEGIN) and text.endswith(gf.END) and (tmp_path / "docs" / "img" / "g.png").exists()
+    assert (tmp_path / "docs" / "img" / "g_speed.png").exists() and "onnxruntime, compile" in text
