@@ -179,16 +179,21 @@ def time_all(a, nets: dict[str, Path]) -> dict:
     methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
     if a.half:
         methods |= {f"{n}@{HALF}": AtSize(load_method(weights=str(w)), (160, 120)).eval() for n, w in nets.items()}
+    failed = {}
     for path in filter(None, a.paths.split(",")):  # the same network, exported / compiled for 320x240, fp32
-        methods |= {f"{n}[{path}]": prepare(load_method(weights=str(w)), precision="fp32", backend=path, size=(240, 320))
-                    for n, w in nets.items()}
+        for n, w in nets.items():
+            try:
+                methods[f"{n}[{path}]"] = prepare(load_method(weights=str(w)), precision="fp32", backend=path, size=(240, 320))
+            except Exception as exc:  # a path that cannot take a network is a finding, not the end of the timing
+                failed[f"{n}[{path}]"] = f"{type(exc).__name__}: {exc}"[:300]
+                print(f"gesture_flow: {n} through {path} failed: {failed[f'{n}[{path}]']}", file=sys.stderr)
     times: dict[str, list[float]] = {n: [] for n in methods}
     for _ in range(3):
         for n, m in methods.items():
             times[n].append(measure_runtime(m, height=240, width=320, repeats=a.repeats, warmup=3)["median_s"])
     record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(), "threads": a.threads,
               "size": "320x240", "rounds": 3, "repeats": a.repeats, "eager": "miburi.flow.methods.load_method, fp32",
-              "paths": [p for p in a.paths.split(",") if p],
+              "paths": [p for p in a.paths.split(",") if p], "failed": failed,
               "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
               "ms_rounds": {n: [round(1e3 * x, 2) for x in t] for n, t in times.items()}}
     write_record(REPO / a.records / timing_name(a.threads), record)
