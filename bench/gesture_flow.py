@@ -15,6 +15,13 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
     $P --models flownets --steps 2000 --augment none --loss-weight motion-pair --variant noaug-mpair
     $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
+    $P --models attflownext32 --init runs/plateau/attflownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
+    $P --models midflownext32 --init runs/plateau/midflownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
+    # FlowNetS@0.125: its Chairs start first (the study's recipe at that width; records: flownets-w0.125-chairs)
+    .venv/bin/miburi flow train --out runs/flow_small/flownets-w0.125-chairs --stop-at 7000 --threads 1 --model flownets \
+        --width 0.125 --dataset chairs:data/chairs_study:train --val chairs:data/chairs_study:test --val-limit 100 \
+        --val-every 1000 --steps 20000 --batch 8 --crop 128x192 --lr 3e-4 --seed 0 --augment flownet --precision fp32
+    $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 6000 --stop-at 6000 --augment none --variant w0.125-noaug-6k
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
