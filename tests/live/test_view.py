@@ -76,9 +76,11 @@ def test_show_and_save(tmp_path):
 
 def _check_rendered_page(chromium: str, base: str, shot) -> None:
     """The page as a browser draws it: the dark page with the live frame on it. On a loaded
-    machine headless Chromium can shoot before the first styled paint (a white page), so it gets
-    three tries; one of them must show the page and the frame."""
-    for _ in range(3):
+    machine headless Chromium can shoot before the first styled paint (a white page: seen in CI
+    with three tries), so it gets five, a second apart; one of them must show the page and the frame."""
+    for attempt in range(5):
+        if attempt:
+            time.sleep(1.0)
         subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
                         "--virtual-time-budget=4000", f"--screenshot={shot}", base],
                        capture_output=True, timeout=60, check=True)
