@@ -46,7 +46,6 @@ def test_show_and_save(tmp_path):
                              "--realtime", "--show", str(port), "--save", str(saved)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}/"
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
@@ -62,25 +61,51 @@ def test_show_and_save(tmp_path):
         assert frame.shape[1] == 640 and frame.shape[0] % 2 == 0
         parts = _mjpeg_parts(base + "stream.mjpg", 2)
         assert all(p.shape == frame.shape for p in parts)
-        if chromium is not None:  # the rendered page; without a browser it is checked over HTTP only
-            _check_rendered_page(chromium, base, tmp_path / "shot.png")
     finally:
         out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert json.loads(out.splitlines()[0])["gesture"] == "on-the-right"
     video = read_video(saved)
     assert video.shape[1:] == frame.shape and 50 <= len(video) <= 60
-    if chromium is None:  # after every other check has run, say what was not checked
-        pytest.skip("chromium not installed: page checked over HTTP only (apt-get install chromium)")
+
+
+@pytest.mark.slow
+def test_show_page_renders_in_a_browser(tmp_path):
+    """The page as a browser draws it, while the run is live: a 12 s clip, stopped once the page
+    is checked (a 4 s clip could end, and its server with it, before a loaded machine's
+    headless Chromium has shot the page: CI saw Chromium's white error page)."""
+    import signal
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium not installed: the page is checked over HTTP only (apt-get install chromium)")
+    clip = write_video(tmp_path / "right.mp4", render(RIGHT * 3))
+    model = save_window_model(tmp_path / "m", HorizontalMotion(), classes=CLASSES, flow_size=FLOW_SIZE,
+                              snippets=5, flow_method="dis-fast")
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "miburi", "run", "--source", str(clip), "--model", str(model),
+                             "--realtime", "--show", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                if json.loads(_get(base + "status.json", 1.0))["t"] > 0.5:
+                    break
+            except OSError:
+                time.sleep(0.1)
+        _check_rendered_page(chromium, base, tmp_path / "shot.png")
+        assert proc.poll() is None, "the run ended before the page was checked"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=60)
 
 
 def _check_rendered_page(chromium: str, base: str, shot) -> None:
     """The page as a browser draws it: the dark page with the live frame on it. On a loaded
-    machine headless Chromium can shoot before the first styled paint (a white page: seen in CI
-    with three tries), so it gets five, a second apart; one of them must show the page and the frame."""
-    for attempt in range(5):
-        if attempt:
-            time.sleep(1.0)
+    machine headless Chromium can shoot before the first styled paint (a white page), so it gets
+    three tries; one of them must show the page and the frame."""
+    for _ in range(3):
         subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=700,600",
                         "--virtual-time-budget=4000", f"--screenshot={shot}", base],
                        capture_output=True, timeout=60, check=True)
