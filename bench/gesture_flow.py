@@ -12,6 +12,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
     P="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --from-study --no-time --half"
     $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
     $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
+    $P --models flownets --steps 20000 --stop-at 20000 --augment none --variant noaug-20k  # in progress (resumes)
     $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
     $P --models flownets --steps 2000 --augment none --loss-weight motion-pair --variant noaug-mpair
     $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
