@@ -23,6 +23,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
         --width 0.125 --dataset chairs:data/chairs_study:train --val chairs:data/chairs_study:test --val-limit 100 \
         --val-every 1000 --steps 20000 --batch 8 --crop 128x192 --lr 3e-4 --seed 0 --augment flownet --precision fp32
     $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 6000 --stop-at 6000 --augment none --variant w0.125-noaug-6k
+    $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 20000 --stop-at 20000 --augment none --variant w0.125-noaug-20k  # in progress
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
