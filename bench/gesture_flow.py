@@ -188,8 +188,8 @@ def time_all(a, nets: dict[str, Path]) -> dict:
     methods = {n: load_method(n) for n in CLASSICAL} | {n: load_method(weights=str(w)) for n, w in nets.items()}
     if a.half:
         methods |= {f"{n}@{HALF}": AtSize(load_method(weights=str(w)), (160, 120)).eval() for n, w in nets.items()}
-    failed = {}
-    for path in filter(None, a.paths.split(",")):  # the same network, exported / compiled for 320x240, fp32
+    failed, paths = {}, [p for p in a.paths.split(",") if p]
+    for path in paths:  # the same network, exported / compiled for 320x240, fp32
         for n, w in nets.items():
             try:
                 methods[f"{n}[{path}]"] = prepare(load_method(weights=str(w)), precision="fp32", backend=path, size=(240, 320))
@@ -202,7 +202,7 @@ def time_all(a, nets: dict[str, Path]) -> dict:
             times[n].append(measure_runtime(m, height=240, width=320, repeats=a.repeats, warmup=3)["median_s"])
     record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(), "threads": a.threads,
               "size": "320x240", "rounds": 3, "repeats": a.repeats, "eager": "miburi.flow.methods.load_method, fp32",
-              "paths": [p for p in a.paths.split(",") if p], "failed": failed,
+              "paths": paths, "failed": failed,
               "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
               "ms_rounds": {n: [round(1e3 * x, 2) for x in t] for n, t in times.items()}}
     write_record(REPO / a.records / timing_name(a.threads), record)
@@ -212,8 +212,8 @@ def time_all(a, nets: dict[str, Path]) -> dict:
 def fastest(ms: dict, name: str) -> tuple[float, str] | None:
     """A row's fastest timed runtime path: (ms, path), eager or one of --paths (`NET[path]` keys)."""
     key = name if name in ms else arch_key(name)
-    timed = [(ms[k], p) for k, p in [(key, "eager"), *((k, k[len(key) + 1:-1]) for k in ms if k.startswith(key + "["))]
-             if k in ms]
+    timed = [(ms[key], "eager")] if key in ms else []
+    timed += [(t, k[len(key) + 1:-1]) for k, t in ms.items() if k.startswith(key + "[")]
     return min(timed) if timed else None
 
 
@@ -230,7 +230,7 @@ def report(a, scores: dict, timing: dict | None) -> str:
                     + (f"{eager:.1f}" if eager is not None else "–") + " | "
                     + (f"{best[0]:.1f} ({best[1]})" if best and best[1] != "eager" else "–") + " |")
     plot(a, sorted(d.name for d in (REPO / a.records).iterdir() if (d / "log.jsonl").exists()))
-    speed_plot(a, scores, (timing or {}).get("ms", {}))
+    speed_plot(a, scores, ms)
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "

@@ -36,6 +36,18 @@ def _mjpeg_parts(url: str, n: int) -> list[np.ndarray]:
         return out
 
 
+def _wait_until_live(base: str, proc: subprocess.Popen, seconds: float) -> None:
+    """Until the view reports half a second of stream (or the run ends, or time is up)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if json.loads(_get(base + "status.json", 1.0))["t"] > 0.5:
+                return
+        except OSError:
+            pass
+        time.sleep(0.1)
+
+
 @pytest.mark.slow
 def test_show_and_save(tmp_path):
     clip = write_video(tmp_path / "right.mp4", render(RIGHT))
@@ -47,15 +59,7 @@ def test_show_and_save(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}/"
     try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            try:
-                status = json.loads(_get(base + "status.json", 1.0))
-                if status["t"] > 0.5:
-                    break
-            except OSError:
-                pass
-            time.sleep(0.1)
+        _wait_until_live(base, proc, 30)
         assert b"stream.mjpg" in _get(base)
         frame = cv2.imdecode(np.frombuffer(_get(base + "frame.jpg"), np.uint8), cv2.IMREAD_COLOR)
         assert frame.shape[1] == 640 and frame.shape[0] % 2 == 0
@@ -87,13 +91,7 @@ def test_show_page_renders_in_a_browser(tmp_path):
                              "--realtime", "--show", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}/"
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                if json.loads(_get(base + "status.json", 1.0))["t"] > 0.5:
-                    break
-            except OSError:
-                time.sleep(0.1)
+        _wait_until_live(base, proc, 60)
         _check_rendered_page(chromium, base, tmp_path / "shot.png")
         assert proc.poll() is None, "the run ended before the page was checked"
     finally:

@@ -117,10 +117,10 @@ def cmd_train(args) -> int:
         torch.set_num_threads(args.threads)
     if args.init and not args.resume:
         _model_of_init(args)
-    if not args.resume and args.norm is None and args.model:
+    if not args.resume and args.norm is None and args.model:  # --init: _model_of_init took its card's own, if any
         from miburi.flow.train.config import default_norm
 
-        args.norm = default_norm(args.model, args.init)
+        args.norm = "batch" if args.init else default_norm(args.model)
     explicit, values = config_values(args, _TRAIN_FLAGS, needs=("model", "dataset"), command="flow train")
     if "crop" in values:
         values["crop"] = parse_crop(values["crop"])

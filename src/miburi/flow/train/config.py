@@ -23,14 +23,11 @@ FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from"
 GROUPNORM_BLOCKS = ("next32", "next64", "inc")
 
 
-def default_norm(model: str, init: str | None = None) -> str:
-    """A new run's --norm when none is given: the --init weights' own, else GroupNorm for the
+def default_norm(model: str) -> str:
+    """A new run's --norm when neither the flag nor --init weights give one: GroupNorm for the
     bottleneck networks (BatchNorm, the dataclass default, is what every stored network has)."""
     from miburi.flow.models import model_info
-    from miburi.flow.weights import read_card
 
-    if init:
-        return (read_card(init).get("arch") or {}).get("norm", "batch")
     tags = model_info(model).tags
     return "group" if tags and tags[0] in GROUPNORM_BLOCKS else "batch"
 
