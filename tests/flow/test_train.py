@@ -301,22 +301,6 @@ def test_no_bf16_environment_makes_auto_fp32_on_any_cpu_and_says_so(monkeypatch)
     assert precision.cpu_has_bf16()
 
 
-def test_strided_convs_on_one_pixel_wide_inputs_get_true_gradients_under_bf16():
-    from miburi.flow.train.module import guard_bf16_strided_convs
-
-    torch.manual_seed(0)
-    net = torch.nn.Sequential(torch.nn.Conv2d(16, 8, 3, 2, 1))
-    assert guard_bf16_strided_convs(net) == 1
-    x = torch.randn(4, 16, 1, 1)
-    with torch.autocast("cpu", dtype=torch.bfloat16):
-        net(x).float().square().sum().backward()
-    got = net[0].weight.grad.clone()
-    net.zero_grad()
-    with torch.autocast("cpu", enabled=False):
-        net(x).square().sum().backward()
-    torch.testing.assert_close(got, net[0].weight.grad, rtol=1e-4, atol=1e-4)
-
-
 @pytest.mark.slow
 def test_two_ddp_ranks_on_the_cpu_train_the_same_weights_as_one_device(tmp_path):
     """DDP (gloo, two CPU processes) splits each global batch across ranks; every rank draws the

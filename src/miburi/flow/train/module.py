@@ -13,38 +13,13 @@ import lightning as L
 import torch
 
 from miburi.flow.augment import AugmentConfig, photometric
+from miburi.flow.convguard import guard_bf16_strided_convs
 from miburi.flow.losses import multiscale_loss
 from miburi.flow.metrics import epe_map
 from miburi.flow.models import create_model
 
 from .data import step_generator
 from .schedule import Schedule
-
-
-def guard_bf16_strided_convs(model: torch.nn.Module) -> int:
-    """Run stride-2 convs in fp32 when their input is one pixel wide or high.
-
-    torch 2.13's CPU bf16 convolution returns garbage weight gradients (1e30, inf) for a strided
-    conv on a 1-pixel-wide input; the attention block at 1/64 meets exactly that on crops of
-    <= 128 px. Only those calls change (they are tiny), the weights do not. Returns how many
-    convs are guarded.
-    """
-    n = 0
-    for conv in model.modules():
-        if isinstance(conv, torch.nn.Conv2d) and max(conv.stride) > 1:
-            conv.forward = _fp32_when_thin(conv.forward)
-            n += 1
-    return n
-
-
-def _fp32_when_thin(forward):
-    def guarded(x):
-        if (x.shape[-1] == 1 or x.shape[-2] == 1) and torch.is_autocast_enabled(x.device.type):
-            with torch.autocast(x.device.type, enabled=False):
-                return forward(x.float())
-        return forward(x)
-
-    return guarded
 
 
 class NonFiniteLoss(RuntimeError):
