@@ -11,8 +11,8 @@ one process (`--threads` each). Runs resume; logs, cards and scores go to docs/r
 the report to docs/results.md. The rows of docs/results.md came from:
     P="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --from-study --no-time --half"
     $P --models flownets,flownext32,attflownext32,midflownext32,attmidflownext32 --steps 2000 --augment none --variant noaug
-    $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped
-    $P --models flownets --steps 20000 --stop-at 20000 --augment none --variant noaug-20k  # in progress (resumes)
+    $P --models flownets --steps 6000 --stop-at 6000 --augment none --variant noaug-6k   # shipped until 20k
+    $P --models flownets --steps 20000 --stop-at 20000 --augment none --variant noaug-20k  # shipped
     $P --models flownets --steps 2000 --augment none --loss-weight motion --variant noaug-motion
     $P --models flownets --steps 2000 --augment none --loss-weight motion-pair --variant noaug-mpair
     $P --models flownext32 --init runs/plateau/flownext32-flownet-gn/model.safetensors --norm group --steps 2000 --augment none --variant gn-noaug
@@ -23,7 +23,7 @@ the report to docs/results.md. The rows of docs/results.md came from:
         --width 0.125 --dataset chairs:data/chairs_study:train --val chairs:data/chairs_study:test --val-limit 100 \
         --val-every 1000 --steps 20000 --batch 8 --crop 128x192 --lr 3e-4 --seed 0 --augment flownet --precision fp32
     $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 6000 --stop-at 6000 --augment none --variant w0.125-noaug-6k
-    $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 20000 --stop-at 20000 --augment none --variant w0.125-noaug-20k  # in progress
+    $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 20000 --stop-at 20000 --augment none --variant w0.125-noaug-20k
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
@@ -155,7 +155,7 @@ def score(a, name: str, weights: Path | None, size: str | None = None) -> dict:
     if kept.get("steps") != steps:
         kept = {}
     method = (["--weights", str(weights)] if weights else ["--model", name]) + (["--size", size] if size else [])
-    result = {"method": key_name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine()}
+    result = {"method": key_name, "steps": steps, "date": dt.date.today().isoformat(), "machine": _machine(a.threads)}
     sets = (("val", f"gestures:{a.val}:all"), ("unseen", f"gestures:{a.unseen}:all"), ("chairs", f"chairs:{a.chairs}:test"))
     if all(key in kept for key, _ in sets):
         return kept
@@ -200,7 +200,7 @@ def time_all(a, nets: dict[str, Path]) -> dict:
     for _ in range(3):
         for n, m in methods.items():
             times[n].append(measure_runtime(m, height=240, width=320, repeats=a.repeats, warmup=3)["median_s"])
-    record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(), "threads": a.threads,
+    record = {"date": dt.datetime.now().isoformat(timespec="minutes"), "machine": _machine(a.threads), "threads": a.threads,
               "size": "320x240", "rounds": 3, "repeats": a.repeats, "eager": "miburi.flow.methods.load_method, fp32",
               "paths": paths, "failed": failed,
               "ms": {n: round(1e3 * statistics.median(t), 2) for n, t in times.items()},
@@ -233,7 +233,7 @@ def report(a, scores: dict, timing: dict | None) -> str:
     speed_plot(a, scores, ms)
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
-        BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine()}; {when}). "
+        BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine(a.threads)}; {when}). "
         f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 128x192, "
         "batch 8, Adam 3e-4, seed 0, weight init of each run's card); "
         f"EPE on the validation people (`gestures:{a.val}:all`: they choose what ships), on the unseen people "
@@ -399,7 +399,7 @@ def floor(a) -> None:
             frame[f].append(masked_mean(err, valid.bool()))
             if mask.any():
                 person[f].append(masked_mean(err, mask))
-    record = {"date": dt.date.today().isoformat(), "machine": _machine(), "dataset": spec, "pairs": len(ds),
+    record = {"date": dt.date.today().isoformat(), "machine": _machine(a.threads), "dataset": spec, "pairs": len(ds),
               "upsampling": "bilinear, align_corners=False (FlowNetS's x4)",
               "person_epe": {f"1/{f}": round(float(np.mean(person[f])), 4) for f in factors},
               "frame_epe": {f"1/{f}": round(float(np.mean(frame[f])), 4) for f in factors}}
@@ -447,7 +447,7 @@ def gap(a) -> None:
             e = torch.cat(person_err[m][j])
             row[f"{m} EPE"] = round(float(e.mean()), 3) if e.numel() else None
         rows.append(row)
-    record = {"date": dt.date.today().isoformat(), "machine": _machine(), "dataset": f"gestures:{a.val}:all",
+    record = {"date": dt.date.today().isoformat(), "machine": _machine(a.threads), "dataset": f"gestures:{a.val}:all",
               "pairs": len(truth_bg), "person_by_speed": rows,
               "background_mean_speed_px": {"exact": round(float(np.mean(truth_bg)), 3),
                                            **{m: round(float(np.mean(v)), 3) for m, v in background.items()}}}
@@ -466,9 +466,13 @@ def arch_key(name: str) -> str:
             + (f"@{size}" if size else ""))
 
 
-def _machine() -> str:
+def _machine(threads: int) -> str:
+    """The machine with the thread count every run of the section used (--threads), not this process's."""
+    import torch
+
     from miburi.flow.train.export import machine_description
 
+    torch.set_num_threads(threads)
     return machine_description()
 
 
@@ -512,6 +516,8 @@ def main(argv=None) -> int:
             scores[name] = score(a, name, start_weights(a, m))
     for kept in sorted((REPO / a.records / "scores").glob("*.json")):  # rows of earlier invocations too
         scores.setdefault(kept.stem, json.loads(kept.read_text()))
+    fixed = ["zero", *CLASSICAL]  # the references first, then every network by name, whichever run added it
+    scores = {k: scores[k] for k in [*fixed, *sorted(set(scores) - set(fixed))] if k in scores}
     every_net = {}  # one trained run per architecture: weights do not change the time
     for d in sorted((REPO / a.runs).glob("*")):
         if (d / "model.safetensors").exists():
