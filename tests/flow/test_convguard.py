@@ -47,3 +47,28 @@ def test_guarded_conv_keeps_bf16_and_its_state_dict_elsewhere():
         a, b = plain(x), guarded(x)
     assert a.dtype == b.dtype == torch.bfloat16 and torch.equal(a, b)
     assert torch.equal(plain(x), guarded(x))  # outside autocast the two are one module
+
+
+def test_both_trainers_guard_their_networks():
+    """Flow training and TSN training (its TSN, and the flow network it trains end to end) both
+    meet one-pixel-wide maps on small inputs, so both modules guard what they train."""
+    from miburi.flow.augment import AugmentConfig
+    from miburi.flow.models import create_model
+    from miburi.flow.train import make_schedule
+    from miburi.flow.train.module import FlowTrainModule
+    from miburi.gesture.train import TSNTrainConfig
+    from miburi.gesture.train.module import TSNTrainModule
+    from miburi.gesture.tsn.model import TSN
+
+    def guarded(net):  # some strided conv guarded, none left plain
+        mods = list(net.modules())
+        return (any(type(m) is GuardedConv2d for m in mods)
+                and not any(type(m) is nn.Conv2d and max(m.stride) > 1 for m in mods))
+
+    flow = FlowTrainModule(model="flownets", width=0.125, schedule=make_schedule("scaled", lr=1e-4, steps=10),
+                           augment=AugmentConfig.preset("none"), seed=0)
+    assert guarded(flow.model)
+    tsn, net = TSN(2, backbone="small"), create_model("flownets", width=0.125)
+    TSNTrainModule(TSNTrainConfig(dataset="x", flow="flownets", out="x", end_to_end=True), tsn, flow_net=net,
+                   total_steps=1, classes=["on-the-left", "on-the-right"])
+    assert guarded(tsn) and guarded(net)

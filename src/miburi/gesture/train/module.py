@@ -16,6 +16,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from miburi.flow.convguard import guard_bf16_strided_convs
 from miburi.flow.metrics import epe_map
 from miburi.flow.pooled import pool_flow
 from miburi.gesture.tsn.flowstack import compute_flow, frames_tensor
@@ -55,6 +56,9 @@ class TSNTrainModule(L.LightningModule):
                  classes):
         super().__init__()
         self.cfg, self.tsn, self.flow_net, self.total_steps = cfg, tsn, flow_net, int(total_steps)
+        for net in (tsn, flow_net):  # a 16 px crop's last stage is one pixel wide (miburi.flow.convguard)
+            if net is not None:
+                guard_bf16_strided_convs(net)
         self.mirror = torch.tensor(mirror_labels(classes), dtype=torch.long)
         self.automatic_optimization = False
         self.next_step = 0

@@ -12,7 +12,6 @@ import lightning as L
 import torch
 
 from miburi.errors import MiburiError
-from miburi.flow.convguard import guard_bf16_strided_convs
 from miburi.flow.profile import count_params
 from miburi.flow.train.config import accelerator, resolve_precision
 from miburi.gesture.tsn.model import TSN
@@ -178,9 +177,6 @@ def train(cfg: TSNTrainConfig, *, resume: bool = False, explicit: set[str] | Non
         tsn.load_state_dict(ckpt["tsn"])
         if ckpt.get("flow") is not None and flow_net is not None:
             flow_net.load_state_dict(ckpt["flow"])
-    for net in (tsn, flow_net):
-        if net is not None:
-            guard_bf16_strided_convs(net)
     module = TSNTrainModule(cfg, tsn, flow_net=flow_net, total_steps=total, classes=dataset.classes)
     if ckpt:
         module.optimizer_states, module.next_step = ckpt["optimizers"], start
