@@ -468,12 +468,9 @@ def arch_key(name: str) -> str:
 
 def _machine(threads: int) -> str:
     """The machine with the thread count every run of the section used (--threads), not this process's."""
-    import torch
-
     from miburi.flow.train.export import machine_description
 
-    torch.set_num_threads(threads)
-    return machine_description()
+    return machine_description(threads=threads)
 
 
 def main(argv=None) -> int:

@@ -29,16 +29,17 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def machine_description() -> str:
+def machine_description(*, threads: int | None = None) -> str:
     """One line naming where numbers came from: CPU/GPU, cores, bf16 units (a CPU name such as
     "AMD EPYC" covers machines with and without them, and they change every network's time),
-    threads, torch build."""
+    threads (`threads` when the numbers came from runs with their own count, else this process's),
+    torch build."""
     from miburi.flow.precision import cpu_bf16_units, cpu_has_bf16
 
     cores = usable_cores()
     gpu = f", GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ""
     units = "no bf16 units" if not cpu_bf16_units() else "bf16 units" if cpu_has_bf16() else "bf16 units unused (MIBURI_NO_BF16)"
-    return f"{cpu_name()} ({cores} cores, {units}, {torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
+    return f"{cpu_name()} ({cores} cores, {units}, {threads or torch.get_num_threads()} torch threads){gpu}, torch {torch.__version__}"
 
 
 def make_card(ckpt: dict, *, model: torch.nn.Module, epe: float | None, epe_dataset: str | None) -> dict:
