@@ -84,6 +84,7 @@ def parse_args(argv=None):
                    help="`flow train --augment`: none trains on the pairs as the camera gives them (crops only)")
     p.add_argument("--loss-weight", default="uniform", choices=LOSS_WEIGHTS,
                    help="per-pixel loss weight (miburi flow train --loss-weight; say so in --variant)")
+    p.add_argument("--prior", help="a classical method the networks refine (miburi flow train --prior; say so in --variant)")
     p.add_argument("--variant", default="",
                    help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
@@ -133,6 +134,7 @@ def train(a, model: str) -> None:
         init = start_weights(a, model)
         start = ["--init", str(init)] if init else ["--weight-init", a.weight_init]
         cmd += ["--model", model, "--width", a.width, *start, *(["--norm", a.norm] if a.norm else []),
+                *(["--prior", a.prior] if a.prior else []),
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
                 "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment,

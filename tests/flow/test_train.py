@@ -17,15 +17,7 @@ from miburi.flow.methods import load_method
 from miburi.flow.train import TrainConfig, load_checkpoint, make_schedule, resolve_precision, train
 from miburi.utils.training import StepBatchSampler
 
-pytestmark = pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*")
-
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Tiny models scale poorly past one thread, and one thread stays steady on a shared machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = [pytest.mark.filterwarnings("ignore:.*isinstance.treespec, LeafSpec.*"), pytest.mark.usefixtures("one_thread")]
 
 
 TINY = dict(width=0.25, batch=4, crop=(64, 96), workers=0, progress=False, log_every=1, val_limit=2)

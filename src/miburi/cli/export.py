@@ -42,7 +42,11 @@ def cmd_onnx(args) -> int:
     r = export_onnx(model, args.out, height=h, width=w, opset=args.opset, tolerance=args.tolerance)
     name = getattr(model, "model_name", args.model)
     print(f"wrote {r['path']} ({r['bytes'] / 1e6:.1f} MB, opset {r['opset']}, {name}@{model.width:g}, "
-          f"inputs img1,img2 1x3x{h}x{w} -> flow 1x2x{h}x{w}) in {r['export_s']:.1f} s")
+          f"inputs {','.join(r['inputs'])} 1x3x{h}x{w} -> flow 1x2x{h}x{w}) in {r['export_s']:.1f} s")
     print(f"onnxruntime vs PyTorch fp32 on a random pair: max relative difference {r['max_rel_diff']:.2e} "
           f"(tolerance {args.tolerance:g})")
+    if r["prior"]:
+        print(f"the graph is the network that refines {r['prior']}: give it img1, img2 warped back by {r['prior']}'s "
+              f"flow (OpenCV) and that flow / 20 with the brightness error, then add the flow to its output "
+              f"(miburi.flow.models.prior.ClassicalPrior computes the inputs)")
     return 0

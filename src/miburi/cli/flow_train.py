@@ -12,6 +12,7 @@ from miburi.flow.models.blocks import NORMS
 from miburi.flow.models.encoder import STAGE_NAMES, STEMS
 from miburi.flow.models.flownet import ARCH_DEFAULTS
 from miburi.flow.models.init import INITS
+from miburi.flow.models.prior import list_priors
 from miburi.utils.outputs import check_out_dir, check_out_file
 
 # (flag, TrainConfig field, argparse kwargs); defaults are TrainConfig's, so a flag left out on
@@ -29,6 +30,13 @@ _TRAIN_FLAGS = [
     ("--plain-from", "plain_from", dict(choices=list(STAGE_NAMES[1:]), metavar="STAGE",
                                         help="STAGE (e.g. conv6) and every deeper stage as FlowNetS's plain conv, "
                                              "the network's blocks before it (docs/results.md, the plateau)")),
+    ("--prior", "prior", dict(choices=list_priors(), metavar="METHOD",
+                              help="a classical method (e.g. dis-fast) whose flow the network refines: it sees image 1 "
+                                   "and image 2 warped by that flow and predicts the residual (FlowNet 2.0's stacking "
+                                   "with a classical first stage); --init may be a plain network's weights")),
+    ("--prior-scale", "prior_scale", dict(type=positive_int, metavar="S",
+                                          help="with --prior: the network refines it at 1/S of the input resolution "
+                                               "(the prior stays at full resolution; 2 halves the network's cost)")),
     ("--norm", "norm", dict(choices=list(NORMS),
                             help="the block networks' normalisation: batch (the ImageNet blocks'), group (GroupNorm: no "
                                  "batch statistics) or none. Default: the --init weights' own, else group for the "
@@ -80,7 +88,7 @@ def register(sub) -> None:
                    help="continue OUT/last.ckpt (or CKPT) with the same data order")
     p.add_argument("--stop-at", type=positive_int, metavar="STEP",
                    help="pause after STEP (checkpointed, weights exported); --resume continues the same schedule")
-    p.add_argument("--threads", type=positive_int, help="torch CPU threads (default: all cores; 1 is steadier on a shared machine)")
+    p.add_argument("--threads", type=positive_int, help="torch and OpenCV CPU threads (default: all cores; 1 is steadier on a shared machine)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
@@ -112,9 +120,11 @@ def cmd_train(args) -> int:
 
     check_out_dir(args.out)
     if args.threads:
+        import cv2
         import torch
 
         torch.set_num_threads(args.threads)
+        cv2.setNumThreads(args.threads)  # a --prior's DIS runs in OpenCV
     if args.init and not args.resume:
         _model_of_init(args)
     if not args.resume and args.norm is None and args.model:  # --init: _model_of_init took its card's own, if any

@@ -34,18 +34,37 @@ def relative_error(pred: torch.Tensor, ref: torch.Tensor) -> float:
     return (pred.float() - ref.float()).abs().max().item() / max(scale, 1e-12)
 
 
+IMAGES = (("img1", 3), ("img2", 3))  # a flow network's inputs: (name, channels)
+
+
 class FlowOnly(nn.Module):
     """A network reduced to what inference needs: flow in fp32, optionally computed in bf16.
-    This is also the graph that compile and ONNX export trace."""
+    This is also the graph that compile and ONNX export trace; `inputs` names what it takes
+    (two images, or a refining network's three tensors: ResidualNet)."""
 
     def __init__(self, net: nn.Module, *, bf16: bool = False) -> None:
         super().__init__()
         self.net, self.bf16 = net, bf16
+        self.inputs, self.prior_name = IMAGES, None
 
-    def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
+    def forward(self, *tensors: torch.Tensor) -> torch.Tensor:
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            flow = self.net(img1, img2)["flow"]
+            flow = self.net(*tensors)["flow"]
         return flow.float()
+
+
+class ResidualNet(nn.Module):
+    """A refining FlowNet without its OpenCV stage: (img1, img2 warped by the prior, the prior's
+    extra channels) -> the residual flow, the part compile and ONNX can trace."""
+
+    INPUTS = (("img1", 3), ("warped", 3), ("prior", 3))
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, img1: torch.Tensor, warped: torch.Tensor, extra: torch.Tensor) -> dict:
+        return self.net.residual(img1, warped, extra)
 
 
 def inference_copy(model: nn.Module, *, bf16: bool, channels_last: bool = True) -> tuple[FlowOnly, int]:
@@ -61,3 +80,19 @@ def inference_copy(model: nn.Module, *, bf16: bool, channels_last: bool = True) 
     if channels_last:
         net = net.to(memory_format=torch.channels_last)
     return FlowOnly(net, bf16=bf16).eval(), folded
+
+
+def take_prior(flow: FlowOnly) -> tuple[nn.Module | None, int]:
+    """In place: the classical first stage of a refining FlowNet (flow.models.prior) taken out of
+    `flow` (a copy), which becomes its ResidualNet; returns that stage and the pool factor of the
+    wrappers that were around the FlowNet (the caller pools the sum). OpenCV's part then runs
+    beside the traced network, in eager."""
+    from .pooled import unpooled
+
+    inner, factor = unpooled(flow.net)
+    prior = getattr(inner, "prior", None)
+    if prior is None:
+        return None, 1
+    inner.prior = None
+    flow.net, flow.inputs, flow.prior_name = ResidualNet(inner), ResidualNet.INPUTS, prior.name
+    return prior, factor

@@ -88,7 +88,8 @@ def multiscale_loss(
     """
     if reduction not in ("sum", "mean"):
         raise ValueError(f"reduction must be 'sum' or 'mean', got {reduction!r}")
-    weights = SCALE_WEIGHTS if weights is None else weights
+    if weights is None:  # a network run below its input's resolution keys its own weights anew (models.prior.coarse)
+        weights = out.get("scale_weights") or SCALE_WEIGHTS
     flow = flow.float() / DIV_FLOW
     valid = valid.float()
     flow, valid = pad_ground_truth(flow, valid, out.get("padding", (0, 0, 0, 0)))

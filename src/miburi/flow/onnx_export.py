@@ -23,10 +23,10 @@ import torch.nn as nn
 from miburi.errors import MiburiError
 from miburi.utils.atomic import atomic_path
 
-from .inference import FlowOnly, inference_copy, relative_error
+from .inference import FlowOnly, inference_copy, relative_error, take_prior
 
 OPSET = 18
-INPUTS, OUTPUT = ("img1", "img2"), "flow"
+OUTPUT = "flow"
 
 
 def _require():
@@ -56,19 +56,22 @@ def _quiet():
 
 
 def _as_flow_only(model: nn.Module) -> FlowOnly:
+    """The traceable graph: a refining network's OpenCV stage is left out (FlowOnly.prior_name)."""
     if isinstance(model, FlowOnly):
         return model.eval()
-    return inference_copy(model, bf16=False, channels_last=False)[0]
+    flow = inference_copy(model, bf16=False, channels_last=False)[0]
+    take_prior(flow)
+    return flow
 
 
 def onnx_bytes(model: nn.Module, *, height: int, width: int, batch: int = 1, opset: int = OPSET) -> bytes:
     """The fp32 graph of `model` for (batch,3,H,W) pairs, serialised (weights inlined)."""
     _require()
     flow = _as_flow_only(model)
-    # two distinct tensors: the same one twice would be traced as one aliased input
-    x1, x2 = torch.rand(batch, 3, height, width), torch.rand(batch, 3, height, width)
+    # distinct tensors: the same one twice would be traced as one aliased input
+    xs = tuple(torch.rand(batch, channels, height, width) for _, channels in flow.inputs)
     with _quiet(), torch.no_grad():
-        program = torch.onnx.export(flow, (x1, x2), None, input_names=list(INPUTS), output_names=[OUTPUT],
+        program = torch.onnx.export(flow, xs, None, input_names=[n for n, _ in flow.inputs], output_names=[OUTPUT],
                                     opset_version=opset, dynamo=True, external_data=False, verbose=False)
     return program.model_proto.SerializeToString()
 
@@ -85,8 +88,12 @@ def session(model: bytes | str | Path, *, threads: int | None = None):
     return ort.InferenceSession(src, sess_options=opts, providers=["CPUExecutionProvider"])
 
 
-def run_session(sess, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
-    feeds = {INPUTS[0]: img1.detach().float().contiguous().numpy(), INPUTS[1]: img2.detach().float().contiguous().numpy()}
+def run_session(sess, *tensors: torch.Tensor) -> torch.Tensor:
+    """The graph's flow for its inputs in order (img1, img2; a refining network's img1, warped, prior)."""
+    names = [i.name for i in sess.get_inputs()]
+    if len(names) != len(tensors):
+        raise ValueError(f"the graph takes {len(names)} inputs ({', '.join(names)}), got {len(tensors)}")
+    feeds = {n: t.detach().float().contiguous().numpy() for n, t in zip(names, tensors)}
     return torch.from_numpy(sess.run([OUTPUT], feeds)[0])
 
 
@@ -97,14 +104,17 @@ class OnnxFlow:
         self.flow, self.threads = flow, threads
         self.sessions: dict[tuple[int, ...], object] = {}
 
-    def __call__(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
-        shape = tuple(img1.shape)
+    def __call__(self, *tensors: torch.Tensor) -> torch.Tensor:
+        shape = tuple(tensors[0].shape)
         if shape not in self.sessions:
-            if img1.dim() != 4 or img1.shape != img2.shape:
-                raise ValueError(f"need two (B,3,H,W) images of the same shape, got {tuple(img1.shape)} and {tuple(img2.shape)}")
+            want = [(n, c) for n, c in self.flow.inputs]
+            got = [tuple(t.shape) for t in tensors]
+            if len(got) != len(want) or any(len(g) != 4 or g[0] != shape[0] or g[2:] != shape[2:] or g[1] != c
+                                            for g, (_, c) in zip(got, want)):
+                raise ValueError(f"need {', '.join(f'{n} (B,{c},H,W)' for n, c in want)} of one B,H,W; got {got}")
             b, _, h, w = shape
             self.sessions[shape] = session(onnx_bytes(self.flow, height=h, width=w, batch=b), threads=self.threads)
-        return run_session(self.sessions[shape], img1, img2)
+        return run_session(self.sessions[shape], *tensors)
 
 
 def export_onnx(model: nn.Module, path: str | Path, *, height: int, width: int, opset: int = OPSET,
@@ -116,14 +126,15 @@ def export_onnx(model: nn.Module, path: str | Path, *, height: int, width: int, 
     data = onnx_bytes(flow, height=height, width=width, opset=opset)
     export_s = time.perf_counter() - t0
     gen = torch.Generator().manual_seed(seed)
-    x1, x2 = torch.rand(1, 3, height, width, generator=gen), torch.rand(1, 3, height, width, generator=gen)
+    xs = tuple(torch.rand(1, channels, height, width, generator=gen) for _, channels in flow.inputs)
     with torch.inference_mode():
-        ref = flow(x1, x2)
-    diff = relative_error(run_session(session(data), x1, x2), ref)
+        ref = flow(*xs)
+    diff = relative_error(run_session(session(data), *xs), ref)
     if not diff <= tolerance:
         raise MiburiError(f"{path}: onnxruntime differs from PyTorch by {diff:.2e} (max relative) > "
                           f"tolerance {tolerance:g}; not written")
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return {"path": str(path), "bytes": len(data), "opset": opset, "input": [1, 3, height, width],
-            "max_rel_diff": diff, "export_s": round(export_s, 2), "flow_max_px": ref.abs().max().item()}
+            "max_rel_diff": diff, "export_s": round(export_s, 2), "flow_max_px": ref.abs().max().item(),
+            "prior": flow.prior_name, "inputs": [n for n, _ in flow.inputs]}

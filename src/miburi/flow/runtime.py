@@ -30,7 +30,8 @@ import torch
 import torch.nn as nn
 
 from miburi.errors import MiburiError
-from miburi.flow.inference import FlowOnly, inference_copy
+from miburi.flow.inference import FlowOnly, inference_copy, take_prior
+from miburi.flow.pooled import pool_flow
 from miburi.flow.precision import cpu_has_bf16
 
 PRECISIONS = ("auto", "fp32", "bf16")
@@ -59,9 +60,9 @@ def _compile(flow: FlowOnly):
     dynamo_config.recompile_limit = max(dynamo_config.recompile_limit, RECOMPILE_LIMIT)
     compiled = torch.compile(flow, dynamic=False)
 
-    def run(img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
+    def run(*tensors: torch.Tensor) -> torch.Tensor:
         with inductor_config.patch(freezing=True):
-            return compiled(img1, img2)
+            return compiled(*tensors)
 
     return run
 
@@ -69,9 +70,11 @@ def _compile(flow: FlowOnly):
 class PreparedFlow(nn.Module):
     """The prepared method; ``info`` says what was chosen and why, ``first_call_s`` per shape."""
 
-    def __init__(self, flow: FlowOnly, *, backend: str, fallback: bool, info: dict) -> None:
+    def __init__(self, flow: FlowOnly, *, backend: str, fallback: bool, info: dict,
+                 prior: nn.Module | None = None, prior_pool: int = 1) -> None:
         super().__init__()
         self.flow = flow
+        self.prior, self.prior_pool = prior, prior_pool  # a refining network's classical stage, run eager
         self.backend, self.precision = backend, "bf16" if flow.bf16 else "fp32"
         self.channels_last = backend != "onnxruntime"
         self.fallback = fallback  # "auto": a compile failure falls back to eager instead of raising
@@ -95,28 +98,37 @@ class PreparedFlow(nn.Module):
         img1, img2 = img1.contiguous(memory_format=fmt), img2.contiguous(memory_format=fmt)
         shape = tuple(img1.shape)
         with torch.inference_mode():
-            if shape in self.first_call_s:
-                return {"flow": self._run(img1, img2)}
-            t0 = time.perf_counter()
-            try:
-                flow = self._first_call(img1, img2)
-            except Exception as exc:  # noqa: BLE001 - inductor/ORT failures have many types
-                if not self.fallback or isinstance(exc, (ValueError, MiburiError)):
-                    raise
-                self._fall_back(exc)
-                flow = self._run(img1, img2)
-            self.first_call_s[shape] = time.perf_counter() - t0
-        return {"flow": flow}
+            if self.prior is None:
+                return {"flow": self._network(shape, img1, img2)}
+            prior, warped, extra = self.prior(img1, img2)
+            residual = self._network(shape, img1, warped.contiguous(memory_format=fmt),
+                                     extra.contiguous(memory_format=fmt))
+            return {"flow": pool_flow(residual + prior, self.prior_pool)}
 
-    def _first_call(self, img1: torch.Tensor, img2: torch.Tensor) -> torch.Tensor:
+    def _network(self, shape: tuple[int, ...], *tensors: torch.Tensor) -> torch.Tensor:
+        """The network's flow; its first call per input shape is timed (and may fall back)."""
+        if shape in self.first_call_s:
+            return self._run(*tensors)
+        t0 = time.perf_counter()
+        try:
+            flow = self._first_call(*tensors)
+        except Exception as exc:  # noqa: BLE001 - inductor/ORT failures have many types
+            if not self.fallback or isinstance(exc, (ValueError, MiburiError)):
+                raise
+            self._fall_back(exc)
+            flow = self._run(*tensors)
+        self.first_call_s[shape] = time.perf_counter() - t0
+        return flow
+
+    def _first_call(self, *tensors: torch.Tensor) -> torch.Tensor:
         if self.backend != "compile":
-            return self._run(img1, img2)
+            return self._run(*tensors)
         from torch._dynamo.utils import counters
 
         graphs = counters["stats"]["unique_graphs"]
-        flow = self._run(img1, img2)
+        flow = self._run(*tensors)
         if counters["stats"]["unique_graphs"] == graphs:  # dynamo gave up and ran eager
-            raise RuntimeError(f"torch.compile did not compile shape {tuple(img1.shape)} "
+            raise RuntimeError(f"torch.compile did not compile shape {tuple(tensors[0].shape)} "
                                f"(dynamo's recompile limit of {torch._dynamo.config.recompile_limit} reached?)")
         return flow
 
@@ -159,9 +171,13 @@ def prepare(model: nn.Module, *, precision: str = "auto", backend: str = "auto",
     explicit = backend
     precision, backend = _resolve(model, precision, backend)
     flow, folded = inference_copy(model, bf16=precision == "bf16", channels_last=backend != "onnxruntime")
+    prior, prior_pool = take_prior(flow)
     info = {"model": getattr(model, "model_name", type(model).__name__), "width": getattr(model, "width", None),
             "bn_folded": folded, "threads": torch.get_num_threads(), "bf16_native": cpu_has_bf16()}
-    prepared = PreparedFlow(flow, backend=backend, fallback=explicit == "auto", info=info)
+    if prior is not None:
+        info["prior"] = prior.name
+    prepared = PreparedFlow(flow, backend=backend, fallback=explicit == "auto", info=info, prior=prior,
+                            prior_pool=prior_pool)
     if size is not None:
         h, w = size
         x = torch.rand(1, 3, int(h), int(w))

@@ -93,8 +93,11 @@ def load_state(path: str | Path) -> dict[str, torch.Tensor]:
     return state
 
 
-def load_into(model: nn.Module, path: str | Path) -> nn.Module:
+def load_into(model: nn.Module, path: str | Path, *, adapt=None) -> nn.Module:
+    """`path`'s weights into `model`; `adapt(state) -> state` first reshapes them (widen_input)."""
     state = load_state(path)
+    if adapt is not None:
+        state = adapt(state)
     bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
     if bad:  # they would compute NaN flow, and every command downstream would be noise
         raise MiburiError(f"{path}: {len(bad)} tensors hold NaN or inf (e.g. {bad[0]}); not usable weights")

@@ -16,12 +16,13 @@ from .head_base import BaseHead
 from .head_mid import MidHead
 from .init import init_weights
 from .layers import Padder, check_pair
+from .prior import EXTRA_CHANNELS, ClassicalPrior, add_prior, coarse
 from .registry import ModelInfo, register_model
 
 DIV_FLOW = 20.0
 # Architecture options beyond (block, head), off by default so every stored network loads as
 # trained; a model built with others carries them in `model.arch` (saved in checkpoints and cards).
-ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch", "plain_from": None}
+ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch", "plain_from": None, "prior": None, "prior_scale": 1}
 HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid": (MidHead, False, True), "attmid": (MidHead, True, True)}
 
 
@@ -29,7 +30,8 @@ class FlowNet(nn.Module):
     """Encoder + head. Input RGB in [0,1]; FlowNet's own normalisation (x - 0.5) is applied here."""
 
     def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet", stem: str = "block",
-                 group_width: int = 1, norm: str = "batch", plain_from: str | None = None) -> None:
+                 group_width: int = 1, norm: str = "batch", plain_from: str | None = None,
+                 prior: str | None = None, prior_scale: int = 1) -> None:
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
@@ -37,17 +39,35 @@ class FlowNet(nn.Module):
             raise ValueError(f"group_width must be a positive integer, got {group_width!r}")
         head_cls, attention, full_res = HEADS[head]
         self.block, self.head_kind = block, head
-        given = {"stem": stem, "group_width": group_width, "norm": norm, "plain_from": plain_from}
+        if prior_scale != 1 and not prior or isinstance(prior_scale, bool) or not isinstance(prior_scale, int) \
+                or prior_scale < 1:
+            raise ValueError(f"prior_scale must be a positive integer, and needs a prior; got {prior_scale!r}")
+        given = {"stem": stem, "group_width": group_width, "norm": norm, "plain_from": plain_from, "prior": prior,
+                 "prior_scale": prior_scale}
         self.arch = {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
         self.encoder = Encoder(block=block, width=width, stem=stem, group_width=group_width, norm=norm,
-                               plain_from=plain_from)
+                               plain_from=plain_from, in_channels=6 + (EXTRA_CHANNELS if prior else 0))
         self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
         init_weights(self, init)
+        self.prior = ClassicalPrior(prior) if prior else None  # after init: it has no weights
+        self.prior_scale = prior_scale
 
     def forward(self, img1: torch.Tensor, img2: torch.Tensor) -> dict:
         check_pair(img1, img2)
+        if self.prior is None:
+            return self.network(img1, img2)
+        prior, warped, extra = self.prior(img1, img2)
+        return add_prior(self.residual(img1, warped, extra), prior)
+
+    def residual(self, img1: torch.Tensor, warped: torch.Tensor, extra: torch.Tensor) -> dict:
+        """The network on a prior's inputs, at 1/prior_scale of their resolution (prior.coarse)."""
+        return coarse(self.network, img1, warped, extra, scale=self.prior_scale)
+
+    def network(self, img1: torch.Tensor, img2: torch.Tensor, extra: torch.Tensor | None = None) -> dict:
+        """The network alone; with a prior, the residual given img2 warped by it and its `extra` channels."""
         padder = Padder(img1.shape, multiple=64)
-        x = padder(torch.cat([img1, img2], dim=1) - 0.5)
+        x = torch.cat([img1, img2], dim=1) - 0.5
+        x = padder(x if extra is None else torch.cat([x, extra], dim=1))
         flows = [f * DIV_FLOW for f in self.head(self.encoder(x), x)]
         finest = flows[0]
         if finest.shape[-2:] != x.shape[-2:]:  # FlowNetS stops at 1/4: bilinear x4 as FlowNet does

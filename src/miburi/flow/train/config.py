@@ -13,7 +13,7 @@ from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "prior", "prior_scale", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -42,6 +42,8 @@ class TrainConfig(StoredConfig):
     group_width: int = 1
     norm: str = "batch"
     plain_from: str | None = None
+    prior: str | None = None  # a classical first stage the network refines (flow.models.prior)
+    prior_scale: int = 1  # ... at 1/prior_scale of the input resolution
     init: str | None = None  # weights to start from (fine-tuning); None: random, seeded
     weight_init: str = "flownet"  # how random weights start (flow.models.init): flownet, or torch's defaults
     val: str | None = None

@@ -163,12 +163,21 @@ def train(cfg: TrainConfig, *, resume: bool | str = False, explicit: set[str] | 
 
 
 def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
-    """Load `cfg.init` (fine-tuning): the weights' card must name this run's network and width."""
+    """Load `cfg.init` (fine-tuning): the weights' card must name this run's network and width.
+    A refining run (--prior) may start from a plain network's weights (its first conv gets zero
+    weights for the prior's channels) or from one that refined another prior, at any scale."""
+    from miburi.flow.models.prior import widen_input
     from miburi.flow.weights import check_card, load_into, read_card
 
-    check_card(read_card(cfg.init), model=cfg.model, width=cfg.width, arch=cfg.arch, where=cfg.init,
+    card = read_card(cfg.init)
+    theirs = dict(card.get("arch") or {})
+    widen = bool(cfg.prior) and not theirs.get("prior")
+    if cfg.prior:  # the prior and its scale add no weights of their own
+        theirs.pop("prior_scale", None)
+        theirs.update({k: v for k, v in cfg.arch.items() if k in ("prior", "prior_scale")})
+    check_card({**card, "arch": theirs}, model=cfg.model, width=cfg.width, arch=cfg.arch, where=cfg.init,
                what="--init weights")
-    load_into(model, cfg.init)
+    load_into(model, cfg.init, adapt=(lambda state: widen_input(state, model)) if widen else None)
 
 
 def _card(out: Path) -> dict:
