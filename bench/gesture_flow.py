@@ -24,6 +24,12 @@ the report to docs/results.md. The rows of docs/results.md came from:
         --val-every 1000 --steps 20000 --batch 8 --crop 128x192 --lr 3e-4 --seed 0 --augment flownet --precision fp32
     $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 6000 --stop-at 6000 --augment none --variant w0.125-noaug-6k
     $P --models flownets --width 0.125 --init runs/flow_small/flownets-w0.125-chairs/model.safetensors --steps 20000 --stop-at 20000 --augment none --variant w0.125-noaug-20k
+    # FlowNetS@0.125 refining DIS (session 25; --prior: docs/models.md), from the 20k gesture network's weights
+    # (trained first by `miburi flow train` with these settings and --val-every 500, then resumed and scored by:)
+    R="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --no-time --models flownets --width 0.125 --init runs/gesture_flow/flownets-ft-w0.125-noaug-20k/model.safetensors --steps 6000 --stop-at 6000 --augment none"
+    $R --prior dis-medium-s6 --variant w0.125-s6-6k
+    $R --prior dis-medium-s6 --prior-scale 2 --loss-weight motion-pair --variant w0.125-s6x2-mpair-6k
+    .venv/bin/python bench/gesture_flow.py --gap dis-medium-s6 runs/gesture_flow/flownets-ft-w0.125-{noaug-20k,s6-6k,s6x2-mpair-6k}/model.safetensors --gap-record gap-prior.json
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
@@ -48,7 +54,7 @@ from miburi.flow.losses import LOSS_WEIGHTS
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = ["flownets", "flownext32", "attflownext32", "midflownext32", "attmidflownext32"]
-CLASSICAL = ["dis-medium", "dis-medium-s4"]  # DIS-medium: the issue's target; -s4: the shipped flow
+CLASSICAL = ["dis-medium", "dis-medium-s4", "dis-medium-s6"]  # DIS-medium: the issue's target; -s4: the shipped flow; -s6: a prior
 BEGIN, END = "<!-- gesture-flow:begin -->", "<!-- gesture-flow:end -->"
 SHIPPED = REPO / "models" / "flow" / "flownets_w0.25_gestures.safetensors"  # the network this study ships
 
@@ -85,6 +91,7 @@ def parse_args(argv=None):
     p.add_argument("--loss-weight", default="uniform", choices=LOSS_WEIGHTS,
                    help="per-pixel loss weight (miburi flow train --loss-weight; say so in --variant)")
     p.add_argument("--prior", help="a classical method the networks refine (miburi flow train --prior; say so in --variant)")
+    p.add_argument("--prior-scale", help="... at 1/S of the resolution (miburi flow train --prior-scale)")
     p.add_argument("--variant", default="",
                    help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
@@ -99,9 +106,12 @@ def parse_args(argv=None):
     p.add_argument("--viz", nargs="*", metavar="WEIGHTS",
                    help="only a picture (docs/img/gesture_flow_viz.png): one validation pair's exact flow beside "
                         "DIS-medium's and these networks' (default: the shipped gesture network and its Chairs start)")
-    p.add_argument("--gap", action="store_true",
+    p.add_argument("--gap", nargs="*", metavar="METHOD",
                    help="only where the shipped network's person error is, by true speed, against DIS-medium and its "
-                        "Chairs start, and how much motion each puts on the still background (gap.json)")
+                        "Chairs start, and how much motion each puts on the still background (gap.json); given "
+                        "METHODs (classical names or weights files, a run's named by its folder), those beside "
+                        "DIS-medium instead, into --gap-record")
+    p.add_argument("--gap-record", default="gap.json", help="the record --gap METHOD... writes (default gap.json)")
     p.add_argument("--floor", action="store_true",
                    help="only the EPE of the exact flow itself at 1/2, 1/4, 1/8 resolution, upsampled: the best a "
                         "network whose finest output is there can reach (floor.json)")
@@ -134,7 +144,7 @@ def train(a, model: str) -> None:
         init = start_weights(a, model)
         start = ["--init", str(init)] if init else ["--weight-init", a.weight_init]
         cmd += ["--model", model, "--width", a.width, *start, *(["--norm", a.norm] if a.norm else []),
-                *(["--prior", a.prior] if a.prior else []),
+                *(["--prior", a.prior] if a.prior else []), *(["--prior-scale", a.prior_scale] if a.prior_scale else []),
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
                 "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment,
@@ -422,8 +432,13 @@ def gap(a) -> None:
     torch.set_num_threads(a.threads)
     with_gesture_data()
     ds = parse_dataset_spec(f"gestures:{a.val}:all")
-    methods = {"dis-medium": load_method("dis-medium"), "shipped": load_method(weights=str(SHIPPED)),
-               "chairs start": load_method(weights=str(study("flownets")))}
+    if a.gap:
+        methods = {"dis-medium": load_method("dis-medium")} | {
+            (Path(m).parent.name if m.endswith(".safetensors") else m):
+            (load_method(weights=m) if m.endswith(".safetensors") else load_method(m)) for m in a.gap}
+    else:
+        methods = {"dis-medium": load_method("dis-medium"), "shipped": load_method(weights=str(SHIPPED)),
+                   "chairs start": load_method(weights=str(study("flownets")))}
     person_err = {m: [[] for _ in BINS[1:]] for m in methods}
     counts, background, truth_bg = [0] * (len(BINS) - 1), {m: [] for m in methods}, []
     with torch.inference_mode():
@@ -453,18 +468,23 @@ def gap(a) -> None:
               "pairs": len(truth_bg), "person_by_speed": rows,
               "background_mean_speed_px": {"exact": round(float(np.mean(truth_bg)), 3),
                                            **{m: round(float(np.mean(v)), 3) for m, v in background.items()}}}
-    write_record(REPO / a.records / "gap.json", record)
+    write_record(REPO / a.records / a.gap_record, record)
     print(json.dumps(record, indent=1))
 
 
-def arch_key(name: str) -> str:
+def arch_key(name: str, records: Path = REPO / "docs" / "records" / "gesture_flow") -> str:
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
     `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`), a
-    GroupNorm one its variant's `gn` (GroupNorm does not fold into the convs as BatchNorm does)."""
+    GroupNorm one its variant's `gn` (GroupNorm does not fold into the convs as BatchNorm does);
+    a run that refines a classical prior (its card's arch) is timed with it: `+PRIOR[/SCALE]`."""
     net, _, size = name.partition("@")
     width = re.search(r"-w(\d*\.\d+)", net)
     gn = re.search(r"-(ft|chairs)-gn", net)
-    return (net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + ("-gn" if gn else "")
+    card = records / net / "card.json"
+    arch = json.loads(card.read_text()).get("arch") or {} if card.exists() else {}
+    prior = (f"+{arch['prior']}" + (f"/{arch['prior_scale']}" if arch.get("prior_scale", 1) != 1 else "")
+             if arch.get("prior") else "")
+    return (net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + ("-gn" if gn else "") + prior
             + (f"@{size}" if size else ""))
 
 
@@ -480,7 +500,7 @@ def main(argv=None) -> int:
     if a.viz is not None:
         viz(a, a.viz or [str(SHIPPED), str(study("flownets"))])
         return 0
-    if a.gap:
+    if a.gap is not None:
         gap(a)
         return 0
     if a.floor:
@@ -509,7 +529,8 @@ def main(argv=None) -> int:
                 scores[key] = score(a, m, nets[m], size)
             elif kept.exists():
                 scores[key] = json.loads(kept.read_text())
-    if a.from_study or a.init:  # the starting point, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
+    own_run = a.init and (REPO / a.runs) in Path(a.init).resolve().parents  # a run of this study: it has its row
+    if (a.from_study or a.init) and not own_run:  # the start, Chairs-only (item 4: the gesture network's Chairs EPE beside it)
         for m in a.models.split(","):
             name = f"{m}-chairs-{a.variant}" if a.init else f"{m}-chairs"
             scores[name] = score(a, name, start_weights(a, m))
