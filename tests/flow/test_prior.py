@@ -109,6 +109,8 @@ def test_a_prior_adds_only_its_input_channels_and_an_unknown_one_is_refused():
         create_model("flownets", width=0.125, prior="sobel")
     with pytest.raises(MiburiError, match="needs a prior"):
         create_model("flownets", width=0.125, prior_scale=2)
+    with pytest.raises(MiburiError, match="positive integer"):
+        create_model("flownets", width=0.125, prior="dis-fast", prior_scale=0)
 
 
 @pytest.fixture(scope="module")

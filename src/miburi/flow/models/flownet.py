@@ -39,9 +39,10 @@ class FlowNet(nn.Module):
             raise ValueError(f"group_width must be a positive integer, got {group_width!r}")
         head_cls, attention, full_res = HEADS[head]
         self.block, self.head_kind = block, head
-        if prior_scale != 1 and not prior or isinstance(prior_scale, bool) or not isinstance(prior_scale, int) \
-                or prior_scale < 1:
-            raise ValueError(f"prior_scale must be a positive integer, and needs a prior; got {prior_scale!r}")
+        if isinstance(prior_scale, bool) or not isinstance(prior_scale, int) or prior_scale < 1:
+            raise ValueError(f"prior_scale must be a positive integer, got {prior_scale!r}")
+        if prior_scale != 1 and not prior:
+            raise ValueError(f"prior_scale {prior_scale} needs a prior (the network refines it at that scale)")
         given = {"stem": stem, "group_width": group_width, "norm": norm, "plain_from": plain_from, "prior": prior,
                  "prior_scale": prior_scale}
         self.arch = {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
