@@ -107,8 +107,7 @@ class OnnxFlow:
     def __call__(self, *tensors: torch.Tensor) -> torch.Tensor:
         shape = tuple(tensors[0].shape)
         if shape not in self.sessions:
-            want = [(n, c) for n, c in self.flow.inputs]
-            got = [tuple(t.shape) for t in tensors]
+            want, got = self.flow.inputs, [tuple(t.shape) for t in tensors]
             if len(got) != len(want) or any(len(g) != 4 or g[0] != shape[0] or g[2:] != shape[2:] or g[1] != c
                                             for g, (_, c) in zip(got, want)):
                 raise ValueError(f"need {', '.join(f'{n} (B,{c},H,W)' for n, c in want)} of one B,H,W; got {got}")

@@ -20,10 +20,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from miburi.flow.classical import create_classical, list_classical
-from miburi.flow.losses import SCALE_WEIGHTS
+from miburi.flow.losses import DIV_FLOW, SCALE_WEIGHTS
 from miburi.flow.warp import backward_warp
-
-DIV_FLOW = 20.0
 
 
 def list_priors() -> list[str]:
@@ -32,7 +30,8 @@ def list_priors() -> list[str]:
 
 
 class ClassicalPrior(nn.Module):
-    """``(img1, img2) -> (prior flow, img2 warped back by it)``; no gradient flows into OpenCV."""
+    """``(img1, img2) -> (prior flow, img2 warped back by it, the network's extra inputs)``; no
+    gradient flows into OpenCV."""
 
     def __init__(self, name: str) -> None:
         super().__init__()
@@ -94,8 +93,8 @@ def coarse(network, img1: torch.Tensor, warped: torch.Tensor, extra: torch.Tenso
     per scale of ITS input (1/4 of a half-size input is 1/8 of the full one).
 
     Why: the prior keeps the full-resolution detail (the limbs), and the residual the network adds
-    is smooth where it matters (still pixels, DIS's noise), so at scale 2 the network costs about
-    half as much for the same job (docs/results.md, issue 19)."""
+    should be smooth where it matters (still pixels, DIS's noise), so at scale 2 the network costs
+    about half as much (docs/results.md, issue 19, measures what that costs in error)."""
     if scale == 1:
         return network(img1, warped, extra)
     h, w = img1.shape[-2:]
