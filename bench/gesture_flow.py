@@ -92,6 +92,7 @@ def parse_args(argv=None):
                    help="per-pixel loss weight (miburi flow train --loss-weight; say so in --variant)")
     p.add_argument("--prior", help="a classical method the networks refine (miburi flow train --prior; say so in --variant)")
     p.add_argument("--prior-scale", help="... at 1/S of the resolution (miburi flow train --prior-scale)")
+    p.add_argument("--fine", help="FlowNetS's correcting stages after 1/4 (miburi flow train --fine; say so in --variant)")
     p.add_argument("--variant", default="",
                    help="a tag suffix for runs whose --lr/--steps/--gestures-only/--augment differ from the equal-budget recipe")
     p.add_argument("--half", action="store_true",
@@ -145,6 +146,7 @@ def train(a, model: str) -> None:
         start = ["--init", str(init)] if init else ["--weight-init", a.weight_init]
         cmd += ["--model", model, "--width", a.width, *start, *(["--norm", a.norm] if a.norm else []),
                 *(["--prior", a.prior] if a.prior else []), *(["--prior-scale", a.prior_scale] if a.prior_scale else []),
+                *(["--fine", a.fine] if a.fine else []),
                 "--dataset", f"gestures:{a.train}:train" + ("" if a.gestures_only else f"+chairs:{a.chairs}:train"),
                 "--val", f"gestures:{a.val}:all", "--val-limit", "200", "--val-every", "250", "--steps", str(a.steps),
                 "--batch", "8", "--crop", "128x192", "--lr", a.lr, "--seed", "0", "--augment", a.augment,

@@ -11,7 +11,6 @@ import torch.nn.functional as F
 from miburi.cli.main import main
 from miburi.errors import MiburiError
 from miburi.flow.classical import create_classical
-from miburi.flow.data.synth_chairs import generate_chairs
 from miburi.flow.losses import SCALE_WEIGHTS, multiscale_loss
 from miburi.flow.methods import load_method
 from miburi.flow.models import create_model
@@ -113,20 +112,14 @@ def test_a_prior_adds_only_its_input_channels_and_an_unknown_one_is_refused():
         create_model("flownets", width=0.125, prior="dis-fast", prior_scale=0)
 
 
-@pytest.fixture(scope="module")
-def chairs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("chairs")
-    generate_chairs(root, pairs=6, width=128, height=96, seed=3, workers=1, test_fraction=0.34, progress=False)
-    return root
 
-
-def test_a_plain_networks_weights_start_a_refining_run_whose_card_rebuilds_it(chairs, tmp_path, capsys):
+def test_a_plain_networks_weights_start_a_refining_run_whose_card_rebuilds_it(tiny_chairs, tmp_path, capsys):
     torch.manual_seed(1)
     plain = tmp_path / "plain.safetensors"
     save_weights(create_model("flownets", width=0.125), plain, {"model": "flownets", "width": 0.125})
     out = tmp_path / "run"
     assert main(["flow", "train", "--out", str(out), "--quiet", "--init", str(plain), "--prior", "dis-fast", "--prior-scale", "2",
-                 "--dataset", f"chairs:{chairs}:train", "--val", f"chairs:{chairs}:test", "--steps", "3",
+                 "--dataset", f"chairs:{tiny_chairs}:train", "--val", f"chairs:{tiny_chairs}:test", "--steps", "3",
                  "--batch", "2", "--crop", "64x96", "--augment", "none", "--workers", "0", "--threads", "1"]) == 0
     card = json.loads((out / "model.json").read_text())
     assert card["arch"] == {"prior": "dis-fast", "prior_scale": 2} and card["steps"] == 3 and np.isfinite(card["epe"])

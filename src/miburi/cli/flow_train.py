@@ -37,6 +37,10 @@ _TRAIN_FLAGS = [
     ("--prior-scale", "prior_scale", dict(type=positive_int, metavar="S",
                                           help="with --prior: the network refines it at 1/S of the input resolution "
                                                "(the prior stays at full resolution; 2 halves the network's cost)")),
+    ("--fine", "fine", dict(type=int, choices=[0, 1, 2], metavar="N",
+                            help="FlowNetS: N stages after its 1/4 prediction (1: to 1/2, 2: to full resolution), each "
+                                 "correcting the upsampled flow from the edges it sees; --init may be weights without "
+                                 "them (they start at zero correction)")),
     ("--norm", "norm", dict(choices=list(NORMS),
                             help="the block networks' normalisation: batch (the ImageNet blocks'), group (GroupNorm: no "
                                  "batch statistics) or none. Default: the --init weights' own, else group for the "

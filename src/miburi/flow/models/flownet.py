@@ -22,7 +22,8 @@ from .registry import ModelInfo, register_model
 DIV_FLOW = 20.0
 # Architecture options beyond (block, head), off by default so every stored network loads as
 # trained; a model built with others carries them in `model.arch` (saved in checkpoints and cards).
-ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch", "plain_from": None, "prior": None, "prior_scale": 1}
+ARCH_DEFAULTS = {"stem": "block", "group_width": 1, "norm": "batch", "plain_from": None, "prior": None, "prior_scale": 1,
+                 "fine": 0}
 HEADS = {"base": (BaseHead, False, False), "att": (BaseHead, True, True), "mid": (MidHead, False, True), "attmid": (MidHead, True, True)}
 
 
@@ -31,7 +32,7 @@ class FlowNet(nn.Module):
 
     def __init__(self, *, block: str, head: str, width: float = 1.0, init: str = "flownet", stem: str = "block",
                  group_width: int = 1, norm: str = "batch", plain_from: str | None = None,
-                 prior: str | None = None, prior_scale: int = 1) -> None:
+                 prior: str | None = None, prior_scale: int = 1, fine: int = 0) -> None:
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head {head!r}; known: {', '.join(HEADS)}")
@@ -43,12 +44,17 @@ class FlowNet(nn.Module):
             raise ValueError(f"prior_scale must be a positive integer, got {prior_scale!r}")
         if prior_scale != 1 and not prior:
             raise ValueError(f"prior_scale {prior_scale} needs a prior (the network refines it at that scale)")
+        if fine and head != "base":
+            raise ValueError(f"fine stages extend the base head's 1/4 prediction; the {head!r} head already "
+                             f"predicts at full resolution")
         given = {"stem": stem, "group_width": group_width, "norm": norm, "plain_from": plain_from, "prior": prior,
-                 "prior_scale": prior_scale}
+                 "prior_scale": prior_scale, "fine": fine}
         self.arch = {k: v for k, v in given.items() if v != ARCH_DEFAULTS[k]}
+        in_channels = 6 + (EXTRA_CHANNELS if prior else 0)
         self.encoder = Encoder(block=block, width=width, stem=stem, group_width=group_width, norm=norm,
-                               plain_from=plain_from, in_channels=6 + (EXTRA_CHANNELS if prior else 0))
-        self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res)
+                               plain_from=plain_from, in_channels=in_channels)
+        fine_args = {"fine": fine, "image_channels": in_channels} if fine else {}
+        self.head = head_cls(self.encoder.channels, width=width, attention=attention, full_res=full_res, **fine_args)
         init_weights(self, init)
         self.prior = ClassicalPrior(prior) if prior else None  # after init: it has no weights
         self.prior_scale = prior_scale

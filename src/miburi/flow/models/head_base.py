@@ -3,6 +3,7 @@
 `base`  : predictions at 1/64 ... 1/4 (FlowNetS).
 `att`   : attention on the decoder features before every prediction, and two more stages
           (1/2, 1/1) because the paper's attention networks predict at full resolution.
+`fine`  : FlowNetS's decoder, then 1 or 2 correcting stages with skips (head_fine).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import torch
 import torch.nn as nn
 
 from .attention import Attention
+from .head_fine import FINE_CHANNELS, FineStage
 from .layers import after_sigmoid, deconv, match_size, predict_flow, scaled, upsample_flow
 
 
@@ -33,8 +35,13 @@ class RefineStage(nn.Module):
 
 
 class BaseHead(nn.Module):
-    def __init__(self, enc_channels: dict[str, int], *, width: float, attention: bool, full_res: bool) -> None:
+    def __init__(self, enc_channels: dict[str, int], *, width: float, attention: bool, full_res: bool,
+                 fine: int = 0, image_channels: int = 6) -> None:
         super().__init__()
+        if fine not in (0, 1, 2):
+            raise ValueError(f"fine must be 0, 1 (to 1/2) or 2 (to 1/1), got {fine!r}")
+        if fine and full_res:
+            raise ValueError("fine stages follow FlowNetS's 1/4 prediction; this head already predicts at 1/1")
         c6 = enc_channels["conv6_1"]
         self.attend6 = Attention(c6) if attention else nn.Identity()
         self.predict6 = predict_flow(c6)
@@ -52,6 +59,11 @@ class BaseHead(nn.Module):
                 cin = stage.channels
             self.skips += [None, None]  # sized like conv1 (1/2), then like the image (1/1)
         self.stages = nn.ModuleList(stages)
+        fine_stages = []
+        for skip, cout in list(zip(("conv1", None), FINE_CHANNELS))[:fine]:  # 1/2: conv1's features; 1/1: the input
+            fine_stages.append(FineStage(cin, enc_channels[skip] if skip else image_channels, scaled(cout, width)))
+            cin = fine_stages[-1].channels
+        self.fine = nn.ModuleList(fine_stages)
 
     def forward(self, feats: dict[str, torch.Tensor], image: torch.Tensor) -> list[torch.Tensor]:
         x = self.attend6(feats["conv6_1"])
@@ -61,5 +73,8 @@ class BaseHead(nn.Module):
         for stage, skip, like in zip(self.stages, self.skips, likes):
             s = feats[skip] if skip else None
             x, flow = stage(x, flow, s, like)
+            flows.append(flow)
+        for stage, skip in zip(self.fine, (feats.get("conv1"), image)):
+            x, flow = stage(x, flow, skip)
             flows.append(flow)
         return flows[::-1]  # finest first

@@ -16,7 +16,8 @@ docs/results.md, "The no-motion plateau", from `bench/plateau.py`).
   units), so the attention networks' decoder carries signal like the plain one;
 - attention's last layer zero, so A(x) = 0 and y = sigmoid(x) at start ("when attention(x) is
   0, the output features will be the same", sec. III-B);
-- flow predictors: 0.1 / sqrt(fan-in), first flows of ~2 px rather than tens of pixels.
+- flow predictors: 0.1 / sqrt(fan-in), first flows of ~2 px rather than tens of pixels; a fine
+  stage's correction (head_fine) zero, so it starts as the bilinear upsampling it refines.
 `flownet-bn0` adds Goyal et al.'s zero-gamma: the last BatchNorm of every residual body (Res and
 NeXt blocks) starts at 0, so each block starts as its shortcut (a plateau candidate for the
 block networks, whose signal the flownet init already keeps at unit scale).
@@ -48,6 +49,7 @@ LEAKY = 0.1
 
 # Role tags set by the layer builders (layers.py, attention.py): what a conv is for.
 PREDICT, RESAMPLE, GATE, AFTER_SIGMOID = "predict", "resample", "gate", "after_sigmoid"
+CORRECTION = "correction"  # a predictor of a correction to a flow already there (head_fine): starts at 0
 RESIDUAL_END = "residual_end"  # what closes a residual body: its BatchNorm, or its conv where no norm follows
 NORMED = "normed"  # a conv whose output a BatchNorm normalises
 EVEN_FAN_IN = 64 * 3 * 3  # flownet-even: every normed conv starts with the weights' scale of this fan-in
@@ -80,7 +82,7 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
         role = getattr(conv, "flow_role", None)
         if role == RESAMPLE:
             continue  # flow up/down-sampling keeps its own init (a flow, not features)
-        if role in (GATE, RESIDUAL_END):  # a residual body's last conv where no norm follows it
+        if role in (GATE, RESIDUAL_END, CORRECTION):  # a residual body's last conv where no norm follows it
             conv.weight.zero_()
         elif role == PREDICT:
             conv.weight.normal_(0.0, 0.1 / math.sqrt(fan_in(conv)))

@@ -13,7 +13,7 @@ from miburi.utils.cores import usable_cores
 from miburi.utils.training import StoredConfig
 
 # settings that decide the data order or the optimisation: a resumed run may not change them
-FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "prior", "prior_scale", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
+FIXED_ON_RESUME = ("model", "width", "stem", "group_width", "norm", "plain_from", "prior", "prior_scale", "fine", "dataset", "init", "weight_init", "loss_reduction", "loss_weight", "batch", "crop", "lr", "weight_decay", "schedule", "augment",
                    "seed")
 
 
@@ -44,6 +44,7 @@ class TrainConfig(StoredConfig):
     plain_from: str | None = None
     prior: str | None = None  # a classical first stage the network refines (flow.models.prior)
     prior_scale: int = 1  # ... at 1/prior_scale of the input resolution
+    fine: int = 0  # FlowNetS's decoder on to 1/2 (1) or 1/1 (2) by correcting stages (flow.models.head_fine)
     init: str | None = None  # weights to start from (fine-tuning); None: random, seeded
     weight_init: str = "flownet"  # how random weights start (flow.models.init): flownet, or torch's defaults
     val: str | None = None

@@ -175,9 +175,19 @@ def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
     if cfg.prior:  # the prior and its scale add no weights of their own
         theirs.pop("prior_scale", None)
         theirs.update({k: v for k, v in cfg.arch.items() if k in ("prior", "prior_scale")})
+    add_fine = cfg.fine > int(theirs.get("fine", 0))
+    if add_fine:  # the stages they lack start at zero correction (head_fine)
+        theirs["fine"] = cfg.fine
     check_card({**card, "arch": theirs}, model=cfg.model, width=cfg.width, arch=cfg.arch, where=cfg.init,
                what="--init weights")
-    load_into(model, cfg.init, adapt=(lambda state: widen_input(state, model)) if widen else None)
+    own = model.state_dict()
+
+    def adapt(state: dict) -> dict:
+        state = widen_input(state, model) if widen else state
+        return {**{k: v for k, v in own.items() if k.startswith("head.fine.") and k not in state}, **state} \
+            if add_fine else state
+
+    load_into(model, cfg.init, adapt=adapt)
 
 
 def _card(out: Path) -> dict:
