@@ -478,7 +478,8 @@ def arch_key(name: str, records: Path = REPO / "docs" / "records" / "gesture_flo
     """The network (and resolution) a row's time is that of: `flownets-ft-noaug@160x120` ->
     `flownets@160x120`; a run at another width than --width carries it in its tag (`-w0.125`), a
     GroupNorm one its variant's `gn` (GroupNorm does not fold into the convs as BatchNorm does);
-    a run that refines a classical prior (its card's arch) is timed with it: `+PRIOR[/SCALE]`."""
+    a run that refines a classical prior (its card's arch) is timed with it: `+PRIOR[/SCALE]`, one with
+    fine stages as `-fineN`."""
     net, _, size = name.partition("@")
     width = re.search(r"-w(\d*\.\d+)", net)
     gn = re.search(r"-(ft|chairs)-gn", net)
@@ -486,7 +487,8 @@ def arch_key(name: str, records: Path = REPO / "docs" / "records" / "gesture_flo
     arch = json.loads(card.read_text()).get("arch") or {} if card.exists() else {}
     prior = (f"+{arch['prior']}" + (f"/{arch['prior_scale']}" if arch.get("prior_scale", 1) != 1 else "")
              if arch.get("prior") else "")
-    return (net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + ("-gn" if gn else "") + prior
+    fine = f"-fine{arch['fine']}" if arch.get("fine") else ""
+    return (net.split("-")[0] + (f"-w{width.group(1)}" if width else "") + ("-gn" if gn else "") + fine + prior
             + (f"@{size}" if size else ""))
 
 

@@ -1,5 +1,7 @@
 """bench/gesture_flow.py: the training command each recipe gives, and the report's rows."""
 
+import json
+
 import pytest
 from bench_scripts import load
 
@@ -73,3 +75,14 @@ def test_report_has_a_row_per_score_with_the_validation_column(tmp_path, monkeyp
     assert gf.arch_key("flownets-w0.125-noaug-6k@160x120") == "flownets-w0.125@160x120"  # but not whatever its width
     assert text.startswith(gf.BEGIN) and text.endswith(gf.END) and (tmp_path / "docs" / "img" / "g.png").exists()
     assert (tmp_path / "docs" / "img" / "g_speed.png").exists() and "onnxruntime, compile" in text
+
+
+def test_a_run_is_timed_as_its_cards_architecture(tmp_path):
+    gf = load("gesture_flow")
+    for name, arch in {"flownets-ft-w0.125-s6x2-fine2": {"prior": "dis-medium-s6", "prior_scale": 2, "fine": 2},
+                       "flownets-ft-w0.125-s6": {"prior": "dis-medium-s6"}, "flownets-ft-w0.125-plain": {}}.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "card.json").write_text(json.dumps({"model": "flownets", "arch": arch}))
+    assert gf.arch_key("flownets-ft-w0.125-s6x2-fine2", tmp_path) == "flownets-w0.125-fine2+dis-medium-s6/2"
+    assert gf.arch_key("flownets-ft-w0.125-s6@160x120", tmp_path) == "flownets-w0.125+dis-medium-s6@160x120"
+    assert gf.arch_key("flownets-ft-w0.125-plain", tmp_path) == "flownets-w0.125"
