@@ -78,6 +78,12 @@ def test_weights_without_fine_stages_start_a_fine_run_whose_card_rebuilds_it(tin
                  "--prior-scale", "2", "--fine", "2", "--steps", "1", *common]) == 0
     card = json.loads((out / "model.json").read_text())
     assert card["arch"] == {"prior": "dis-fast", "prior_scale": 2, "fine": 2}
+    assert "--prior-scale 2 from" not in capsys.readouterr().err  # given, not taken from the card
+    again = tmp_path / "again"  # the scale left out: the card's, and the command says so
+    assert main(["flow", "train", "--out", str(again), "--quiet", "--init", str(start), "--prior", "dis-fast",
+                 "--steps", "1", *common]) == 0
+    assert f"--prior-scale 2 from {start}'s card" in capsys.readouterr().err
+    assert json.loads((again / "model.json").read_text())["arch"] == {"prior": "dis-fast", "prior_scale": 2}
     net = load_method(weights=str(out / "model.safetensors"))
     for stage in net.head.fine:  # a step at lr 1e-12 leaves the zero correction they started from near zero
         assert stage.correct.weight.abs().max() < 1e-6

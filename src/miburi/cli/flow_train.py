@@ -158,9 +158,13 @@ def _model_of_init(args) -> None:
     for dest in ("model", "width"):
         if getattr(args, dest) is None and card.get(dest) is not None:
             setattr(args, dest, card[dest])
+    taken = []
     for dest, value in (card.get("arch") or {}).items():
         if dest in ARCH_DEFAULTS and getattr(args, dest) is None:
             setattr(args, dest, value)
+            taken.append(f"--{dest.replace('_', '-')} {value}")
+    if taken:  # not weights (a prior's scale): said, so a run meant otherwise is caught before hours of training
+        print(f"flow train: {', '.join(taken)} from {args.init}'s card (give the flag to change it)", file=sys.stderr)
 
 
 def cmd_export(args) -> int:
