@@ -255,7 +255,8 @@ def report(a, scores: dict, timing: dict | None) -> str:
     when = f"timed {timing['date']}, {timing['threads']} thread(s)" if timing else "not timed"
     return "\n".join([
         BEGIN, "", f"Produced by `python bench/gesture_flow.py` ({dt.date.today().isoformat()}; {_machine(a.threads)}; {when}). "
-        f"Networks at width {a.width}, trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 128x192, "
+        f"Networks at width {a.width} (a row tagged -wX: at X; -fineN: with N fine stages; refining a classical "
+        f"prior: the card's arch), trained on `gestures:{a.train}:train+chairs:{a.chairs}:train` (crop 128x192, "
         "batch 8, Adam 3e-4, seed 0, weight init of each run's card); "
         f"EPE on the validation people (`gestures:{a.val}:all`: they choose what ships), on the unseen people "
         f"(`gestures:{a.unseen}:all`, 1539 pairs at 320x240: on the gesturing person / the "
