@@ -37,6 +37,8 @@ the report to docs/results.md. The rows of docs/results.md came from:
     $F --fine 2 --init runs/gesture_flow/flownets-ft-w0.125-dism-mpair-3k/model.safetensors --prior dis-medium --variant w0.125-dism-mpair-fine2-3k
     $F --fine 2 --init runs/gesture_flow/flownets-ft-w0.125-s6x2-mpair-6k/model.safetensors --prior dis-medium-s6 --prior-scale 2 --variant w0.125-s6x2-mpair-fine2-3k
     .venv/bin/python bench/gesture_flow.py --gap runs/gesture_flow/flownets-ft-w0.125-dism-mpair{,-gest}-3k/model.safetensors --gap-record gap-dism.json
+    W="nice -n 10 .venv/bin/python bench/gesture_flow.py --threads 1 --no-time --models flownets --width 0.25 --steps 3000 --stop-at 3000 --augment none --loss-weight motion-pair --prior-scale 2 --init runs/gesture_flow/flownets-ft-noaug-20k/model.safetensors"
+    $W --prior dis-medium --variant dismx2-mpair-3k; $W --prior dis-medium-s6 --variant s6x2-mpair-3k   # width 0.25
     $P --models flownets                  # FlowNet's augmentation, the 20k schedule: the recipe it replaced
     .venv/bin/python bench/gesture_flow.py --time-only --threads 1 --half --repeats 40   # every other job paused
     .venv/bin/python bench/gesture_flow.py --viz | --gap | --floor | --report-only
