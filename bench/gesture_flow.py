@@ -445,9 +445,10 @@ def gap(a) -> None:
     with_gesture_data()
     ds = parse_dataset_spec(f"gestures:{a.val}:all")
     if a.gap:
+        weights = [m for m in a.gap if m.endswith(".safetensors")]  # a run's weights, named by its folder
         methods = {"dis-medium": load_method("dis-medium")} | {
-            (Path(m).parent.name if m.endswith(".safetensors") else m):
-            (load_method(weights=m) if m.endswith(".safetensors") else load_method(m)) for m in a.gap}
+            Path(m).parent.name if m in weights else m: load_method(weights=m) if m in weights else load_method(m)
+            for m in a.gap}
     else:
         methods = {"dis-medium": load_method("dis-medium"), "shipped": load_method(weights=str(SHIPPED)),
                    "chairs start": load_method(weights=str(study("flownets")))}

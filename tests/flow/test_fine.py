@@ -46,7 +46,7 @@ def test_fine_stages_predict_at_half_and_full_resolution_and_start_as_bilinear_u
     assert torch.isfinite(loss) and f"epe_1/{2 ** (2 - fine)}" in logs
 
 
-def test_a_trained_correction_changes_the_field_where_the_images_have_edges():
+def test_a_nonzero_correction_changes_the_upsampled_field():
     torch.manual_seed(0)
     net = create_model("flownets", width=0.125, fine=2).eval()
     with torch.no_grad():

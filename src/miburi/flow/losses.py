@@ -5,7 +5,7 @@ size, on flow / 20 (FlowNet's target scaling; the zoo's predictions are already 
 sides are divided by 20 here). Choices, written down because FlowNet's papers leave them open:
 
 - Weights by downsampling factor: Caffe FlowNet's 0.005, 0.01, 0.02, 0.08, 0.32 for
-  1/4 ... 1/64. The att/mid heads' extra 1/2 and 1/1 predictions get 0.005 each, the finest
+  1/4 ... 1/64. The att/mid heads' (and fine stages') 1/2 and 1/1 predictions get 0.005 each, the finest
   weight: with the per-pixel sum below the full-resolution output (the one that is evaluated)
   then carries the most weight, just as 1/4 does in FlowNetS.
 - Per pixel: EPE is *summed* over pixels and averaged over the batch, as Caffe's L1Loss with

@@ -12,7 +12,7 @@ import torch
 import torch.nn as nn
 
 from .attention import Attention
-from .head_fine import FINE_CHANNELS, FineStage
+from .head_fine import FINE_CHANNELS, FINE_SKIPS, FineStage
 from .layers import after_sigmoid, deconv, match_size, predict_flow, scaled, upsample_flow
 
 
@@ -38,10 +38,8 @@ class BaseHead(nn.Module):
     def __init__(self, enc_channels: dict[str, int], *, width: float, attention: bool, full_res: bool,
                  fine: int = 0, image_channels: int = 6) -> None:
         super().__init__()
-        if fine not in (0, 1, 2):
+        if fine not in (0, 1, 2):  # on a full-resolution head FlowNet refuses them (it names the head)
             raise ValueError(f"fine must be 0, 1 (to 1/2) or 2 (to 1/1), got {fine!r}")
-        if fine and full_res:
-            raise ValueError("fine stages follow FlowNetS's 1/4 prediction; this head already predicts at 1/1")
         c6 = enc_channels["conv6_1"]
         self.attend6 = Attention(c6) if attention else nn.Identity()
         self.predict6 = predict_flow(c6)
@@ -60,7 +58,8 @@ class BaseHead(nn.Module):
             self.skips += [None, None]  # sized like conv1 (1/2), then like the image (1/1)
         self.stages = nn.ModuleList(stages)
         fine_stages = []
-        for skip, cout in list(zip(("conv1", None), FINE_CHANNELS))[:fine]:  # 1/2: conv1's features; 1/1: the input
+        self.fine_skips = FINE_SKIPS[:fine]
+        for skip, cout in zip(self.fine_skips, FINE_CHANNELS):
             fine_stages.append(FineStage(cin, enc_channels[skip] if skip else image_channels, scaled(cout, width)))
             cin = fine_stages[-1].channels
         self.fine = nn.ModuleList(fine_stages)
@@ -74,7 +73,7 @@ class BaseHead(nn.Module):
             s = feats[skip] if skip else None
             x, flow = stage(x, flow, s, like)
             flows.append(flow)
-        for stage, skip in zip(self.fine, (feats.get("conv1"), image)):
-            x, flow = stage(x, flow, skip)
+        for stage, skip in zip(self.fine, self.fine_skips):
+            x, flow = stage(x, flow, feats[skip] if skip else image)
             flows.append(flow)
         return flows[::-1]  # finest first

@@ -20,6 +20,7 @@ from .init import CORRECTION, tag
 from .layers import deconv, match_size, predict_flow
 
 FINE_CHANNELS = (64, 32)  # deconv outputs at 1/2 and 1/1 at width 1 (the att/mid heads' own)
+FINE_SKIPS = ("conv1", None)  # what each stage joins: conv1's features at 1/2; None: the network's input at 1/1
 
 
 class FineStage(nn.Module):

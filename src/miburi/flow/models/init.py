@@ -82,7 +82,7 @@ def init_weights(model: nn.Module, scheme: str = "flownet") -> nn.Module:
         role = getattr(conv, "flow_role", None)
         if role == RESAMPLE:
             continue  # flow up/down-sampling keeps its own init (a flow, not features)
-        if role in (GATE, RESIDUAL_END, CORRECTION):  # a residual body's last conv where no norm follows it
+        if role in (GATE, RESIDUAL_END, CORRECTION):  # what must start as "no change" (see the roles above)
             conv.weight.zero_()
         elif role == PREDICT:
             conv.weight.normal_(0.0, 0.1 / math.sqrt(fan_in(conv)))

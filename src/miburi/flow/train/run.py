@@ -180,12 +180,10 @@ def start_from(model: torch.nn.Module, cfg: TrainConfig) -> None:
         theirs["fine"] = cfg.fine
     check_card({**card, "arch": theirs}, model=cfg.model, width=cfg.width, arch=cfg.arch, where=cfg.init,
                what="--init weights")
-    own = model.state_dict()
+    fresh = {k: v for k, v in model.state_dict().items() if k.startswith("head.fine.")} if add_fine else {}
 
     def adapt(state: dict) -> dict:
-        state = widen_input(state, model) if widen else state
-        return {**{k: v for k, v in own.items() if k.startswith("head.fine.") and k not in state}, **state} \
-            if add_fine else state
+        return {**fresh, **(widen_input(state, model) if widen else state)}
 
     load_into(model, cfg.init, adapt=adapt)
 
